@@ -1,0 +1,63 @@
+cmake_minimum_required(VERSION 3.18)
+
+if(DEFINED SKBUILD_PROJECT_NAME)
+  project(${SKBUILD_PROJECT_NAME} VERSION ${SKBUILD_PROJECT_VERSION} LANGUAGES CXX)
+else()
+  file(READ "${CMAKE_CURRENT_SOURCE_DIR}/python/tmrac/_version.py" _tmrac_version_file)
+  string(REGEX MATCH "\"([0-9.]+)\"" _ "${_tmrac_version_file}")
+  project(tmrac VERSION ${CMAKE_MATCH_1} LANGUAGES CXX)
+endif()
+
+if(DEFINED SKBUILD_PROJECT_NAME)
+  set(_tmrac_python_default ON)
+else()
+  set(_tmrac_python_default OFF)
+endif()
+option(TMRAC_BUILD_PYTHON "Build the Python extension tmrac._core" ${_tmrac_python_default})
+option(TMRAC_BUILD_TESTS "Build the C++ tests (needs doctest)" OFF)
+option(TMRAC_BUILD_BENCH "Build the C++ benchmarks" OFF)
+option(TMRAC_SANITIZE "Build tests with AddressSanitizer and UBSan" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+# Eigen: from the cmeel-eigen wheel when Python has it, else the system.
+find_package(Python COMPONENTS Interpreter Development.Module QUIET)
+if(Python_Interpreter_FOUND)
+  execute_process(
+    COMMAND "${Python_EXECUTABLE}" -m cmeel cmake
+    OUTPUT_VARIABLE _cmeel_prefix
+    OUTPUT_STRIP_TRAILING_WHITESPACE
+    ERROR_QUIET
+    RESULT_VARIABLE _cmeel_result)
+  if(_cmeel_result EQUAL 0 AND _cmeel_prefix)
+    list(PREPEND CMAKE_PREFIX_PATH "${_cmeel_prefix}")
+  endif()
+endif()
+find_package(Eigen3 3.4 CONFIG REQUIRED)
+
+add_library(tmrac INTERFACE)
+add_library(tmrac::tmrac ALIAS tmrac)
+target_include_directories(
+  tmrac INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+                  $<INSTALL_INTERFACE:include>)
+target_compile_features(tmrac INTERFACE cxx_std_17)
+target_link_libraries(tmrac INTERFACE Eigen3::Eigen)
+
+if(TMRAC_BUILD_PYTHON)
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core MODULE cpp/bindings/python.cpp)
+  target_link_libraries(_core PRIVATE tmrac::tmrac)
+  install(TARGETS _core DESTINATION tmrac)
+endif()
+
+if(TMRAC_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(cpp/tests)
+endif()
+
+if(TMRAC_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

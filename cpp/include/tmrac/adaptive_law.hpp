@@ -1,0 +1,74 @@
+// PI adaptive law (10) written with an integral state:
+//   theta = theta_I - Gamma_p eta,   theta_I' = -s Gamma_I eta,
+// integrated by forward Euler at the controller step h.
+#pragma once
+
+#include <Eigen/Dense>
+
+#include "tmrac/errors.hpp"
+
+namespace tmrac {
+
+template <int M = Eigen::Dynamic>
+class PIAdaptiveLaw {
+ public:
+  using Vector = Eigen::Matrix<double, M, 1>;
+  using Matrix = Eigen::Matrix<double, M, M>;
+
+  PIAdaptiveLaw() = default;
+
+  //! gamma_i symmetric positive definite, gamma_p symmetric positive
+  //! semidefinite, theta0 the initial integral state (empty means zero).
+  //! m is the regressor size; gamma_p empty means zero.
+  PIAdaptiveLaw(Eigen::Index m, const Eigen::MatrixXd& gamma_i, const Eigen::MatrixXd& gamma_p,
+                const Eigen::VectorXd& theta0, double h, int sign) {
+    check::order<M>(m, "gamma_i");
+    check::shape(gamma_i, m, m, "gamma_i");
+    check::positive_definite(gamma_i, "gamma_i");
+    const Eigen::MatrixXd Gp = gamma_p.size() == 0 ? Eigen::MatrixXd::Zero(m, m) : gamma_p;
+    check::shape(Gp, m, m, "gamma_p");
+    check::positive_semidefinite(Gp, "gamma_p");
+    check::positive(h, "dt");
+    check::sign(sign, "sign");
+    if (theta0.size() != 0) {
+      check::shape(theta0, m, 1, "theta0");
+      check::finite(theta0, "theta0");
+      theta0_ = theta0;
+    } else {
+      theta0_ = Vector::Zero(m);
+    }
+    gamma_p_ = 0.5 * (Gp + Gp.transpose());
+    step_gain_ = (h * sign * 0.5) * (gamma_i + gamma_i.transpose());
+    theta_i_ = theta0_;
+  }
+
+  Eigen::Index size() const noexcept { return theta_i_.size(); }
+  const Vector& theta_i() const noexcept { return theta_i_; }
+  const Vector& theta0() const noexcept { return theta0_; }
+
+  template <class Derived>
+  void set_theta_i(const Eigen::MatrixBase<Derived>& theta_i) noexcept { theta_i_ = theta_i; }
+
+  //! theta = theta_I - Gamma_p eta.
+  template <class DerivedEta, class DerivedTheta>
+  void gains(const Eigen::MatrixBase<DerivedEta>& eta,
+             Eigen::MatrixBase<DerivedTheta>& theta) const noexcept {
+    theta.noalias() = theta_i_ - gamma_p_ * eta;
+  }
+
+  //! theta_I <- theta_I - h s Gamma_I eta.
+  template <class DerivedEta>
+  void advance(const Eigen::MatrixBase<DerivedEta>& eta) noexcept {
+    theta_i_.noalias() -= step_gain_ * eta;
+  }
+
+  void reset() noexcept { theta_i_ = theta0_; }
+
+ private:
+  Matrix gamma_p_;
+  Matrix step_gain_;  // h s Gamma_I
+  Vector theta0_;
+  Vector theta_i_;
+};
+
+}  // namespace tmrac

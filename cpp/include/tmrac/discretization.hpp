@@ -1,0 +1,71 @@
+// Exact zero-order-hold discretisation and the discrete LTI system it yields.
+#pragma once
+
+#include <Eigen/Dense>
+#include <unsupported/Eigen/MatrixFunctions>
+
+#include "tmrac/errors.hpp"
+
+namespace tmrac {
+
+//! Discrete pair of `x' = A x + b u` with `u` held on `[kh, (k+1)h)`:
+//! `Phi = e^{A h}`, `Gamma = ∫_0^h e^{A τ} dτ b`, from one exponential of the
+//! augmented matrix [[A, b], [0, 0]] h. Allocates; call at setup only.
+inline void zoh(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, double h,
+                Eigen::MatrixXd& Phi, Eigen::VectorXd& Gamma) {
+  const Eigen::Index n = A.rows();
+  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(n + 1, n + 1);
+  M.topLeftCorner(n, n) = A * h;
+  M.topRightCorner(n, 1) = b * h;
+  const Eigen::MatrixXd E = M.exp();
+  Phi = E.topLeftCorner(n, n);
+  Gamma = E.topRightCorner(n, 1);
+}
+
+//! `x_{k+1} = Phi x_k + Gamma u_k`, state of order `N` (or `Eigen::Dynamic`).
+//! Construction allocates (for dynamic sizes); `advance` does not.
+template <int N = Eigen::Dynamic>
+class ZohSystem {
+ public:
+  using Vector = Eigen::Matrix<double, N, 1>;
+  using Matrix = Eigen::Matrix<double, N, N>;
+
+  ZohSystem() = default;
+
+  ZohSystem(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, double h) {
+    check::square(A, "A");
+    check::order<N>(A.rows(), "A");
+    check::shape(b, A.rows(), 1, "b");
+    check::finite(A, "A");
+    check::finite(b, "b");
+    check::positive(h, "dt");
+    Eigen::MatrixXd Phi;
+    Eigen::VectorXd Gamma;
+    zoh(A, b, h, Phi, Gamma);
+    Phi_ = Phi;
+    Gamma_ = Gamma;
+    x_ = Vector::Zero(A.rows());
+    next_ = Vector::Zero(A.rows());
+  }
+
+  Eigen::Index order() const noexcept { return x_.size(); }
+  const Matrix& Phi() const noexcept { return Phi_; }
+  const Vector& Gamma() const noexcept { return Gamma_; }
+  const Vector& state() const noexcept { return x_; }
+
+  template <class Derived>
+  void set_state(const Eigen::MatrixBase<Derived>& x) noexcept { x_ = x; }
+
+  void advance(double u) noexcept {
+    next_.noalias() = Phi_ * x_;
+    x_ = next_ + Gamma_ * u;
+  }
+
+ private:
+  Matrix Phi_;
+  Vector Gamma_;
+  Vector x_;
+  Vector next_;
+};
+
+}  // namespace tmrac

@@ -1,0 +1,56 @@
+// The correction gain theta_c with its projection (11): theta_c is kept in
+// the closed set s (1 + theta_c) >= eps, so 1 + theta_c never reaches the
+// singularity of the tube argmin.
+#pragma once
+
+#include <algorithm>
+
+#include "tmrac/errors.hpp"
+
+namespace tmrac {
+
+class CorrectionGain {
+ public:
+  CorrectionGain() = default;
+
+  //! theta_c0 is clipped into the feasible set, as SPEC §5 prescribes.
+  CorrectionGain(double gamma_c, double eps, int sign, double theta_c0, double h) {
+    check::positive(gamma_c, "gamma_c");
+    check::positive(eps, "eps");
+    check::sign(sign, "sign");
+    check::finite(theta_c0, "theta_c0");
+    check::positive(h, "dt");
+    sign_ = sign;
+    eps_ = eps;
+    step_gain_ = h * sign * gamma_c;
+    theta_c0_ = project(theta_c0);
+    theta_c_ = theta_c0_;
+  }
+
+  double value() const noexcept { return theta_c_; }
+  double initial() const noexcept { return theta_c0_; }
+  double eps() const noexcept { return eps_; }
+  int sign() const noexcept { return sign_; }
+
+  //! Clip onto s (1 + theta_c) >= eps.
+  double project(double theta_c) const noexcept {
+    return sign_ > 0 ? std::max(theta_c, eps_ - 1.0) : std::min(theta_c, -1.0 - eps_);
+  }
+
+  bool feasible(double theta_c) const noexcept { return sign_ * (1.0 + theta_c) >= eps_; }
+
+  //! theta_c <- Pi(theta_c - h s gamma_c S u_c).
+  void advance(double S, double uc) noexcept { theta_c_ = project(theta_c_ - step_gain_ * S * uc); }
+
+  void set_value(double theta_c) noexcept { theta_c_ = project(theta_c); }
+  void reset() noexcept { theta_c_ = theta_c0_; }
+
+ private:
+  int sign_ = 1;
+  double eps_ = 0.5;
+  double step_gain_ = 0.0;  // h s gamma_c
+  double theta_c0_ = 0.0;
+  double theta_c_ = 0.0;
+};
+
+}  // namespace tmrac

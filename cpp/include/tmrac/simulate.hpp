@@ -1,0 +1,111 @@
+// Closed-loop simulation of a linear plant with a controller, entirely in
+// C++, into storage the caller owns.
+#pragma once
+
+#include <Eigen/Dense>
+
+#include <stdexcept>
+#include <string>
+
+#include "tmrac/errors.hpp"
+#include "tmrac/plant.hpp"
+#include "tmrac/state_feedback.hpp"
+
+namespace tmrac {
+
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+//! The loop produced a non-finite sample; `step()` tells where.
+class SimulationError : public std::runtime_error {
+ public:
+  SimulationError(Eigen::Index step, const std::string& what)
+      : std::runtime_error("step " + std::to_string(step) + ": " + what), step_(step) {}
+  Eigen::Index step() const noexcept { return step_; }
+
+ private:
+  Eigen::Index step_;
+};
+
+//! Row k holds the values at t_k = k h, before the update of step k.
+//! Matrices are steps x n (x, xr, e, xr_lower, xr_upper) or steps x (n+1)
+//! (omega, theta); vectors have one entry per step.
+struct StateFeedbackRecord {
+  Eigen::Map<RowMatrix> x, xr, e, xr_lower, xr_upper, omega, theta;
+  Eigen::Map<Eigen::VectorXd> u, ua, uc, S, theta_c;
+};
+
+//! Runs steps = r.size() steps from the initial states of plant and
+//! controller (both are reset first). lower/upper: per-step band (empty:
+//! the controller's band); d: per-step input disturbance (empty: none).
+//! Throws InvalidParameter for bad inputs before the loop, SimulationError
+//! if the loop stops producing finite values.
+template <int N>
+void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
+              const Eigen::Ref<const Eigen::VectorXd>& r,
+              const Eigen::Ref<const Eigen::VectorXd>& lower,
+              const Eigen::Ref<const Eigen::VectorXd>& upper,
+              const Eigen::Ref<const Eigen::VectorXd>& d, StateFeedbackRecord& out) {
+  const Eigen::Index steps = r.size();
+  const Eigen::Index n = ctrl.order();
+  if (plant.order() != n) {
+    throw InvalidParameter("plant", "has order " + std::to_string(plant.order()) +
+                                        " but the controller has order " + std::to_string(n));
+  }
+  check::finite(r, "r");
+  const bool banded = lower.size() != 0 || upper.size() != 0;
+  if (banded) {
+    if (!ctrl.tube_enabled()) {
+      throw InvalidParameter("tube", "a per-step band was given to a classical controller");
+    }
+    check::shape(lower, steps, 1, "tube lower");
+    check::shape(upper, steps, 1, "tube upper");
+    for (Eigen::Index k = 0; k < steps; ++k) check::band(lower(k), upper(k), "tube");
+  }
+  if (d.size() != 0) {
+    check::shape(d, steps, 1, "d");
+    check::finite(d, "d");
+  }
+  auto rows = [&](const Eigen::Map<RowMatrix>& m, Eigen::Index cols, const char* name) {
+    check::shape(m, steps, cols, name);
+  };
+  rows(out.x, n, "x"), rows(out.xr, n, "xr"), rows(out.e, n, "e");
+  rows(out.xr_lower, n, "xr_lower"), rows(out.xr_upper, n, "xr_upper");
+  rows(out.omega, n + 1, "omega"), rows(out.theta, n + 1, "theta");
+  for (const auto* v : {&out.u, &out.ua, &out.uc, &out.S, &out.theta_c}) {
+    check::shape(*v, steps, 1, "record");
+  }
+
+  const Band band = ctrl.band();
+  plant.reset();
+  ctrl.reset();
+  ZohSystem<N> edge_lo = ctrl.reference_discrete();
+  ZohSystem<N> edge_hi = edge_lo;
+  for (Eigen::Index k = 0; k < steps; ++k) {
+    const auto& x = plant.state();
+    if (banded) ctrl.set_band(lower(k), upper(k));
+    const double u = ctrl.step(x, r(k));
+    if (ctrl.status() != StepStatus::ok) {
+      ctrl.set_band(band.lower, band.upper);
+      throw SimulationError(k, "the closed loop diverged (non-finite plant state or control)");
+    }
+    out.x.row(k) = x.transpose();
+    out.xr.row(k) = ctrl.xr().transpose();
+    out.e.row(k) = ctrl.e().transpose();
+    out.xr_lower.row(k) = edge_lo.state().transpose();
+    out.xr_upper.row(k) = edge_hi.state().transpose();
+    out.omega.row(k) = ctrl.omega().transpose();
+    out.theta.row(k) = ctrl.theta().transpose();
+    out.u(k) = u;
+    out.ua(k) = ctrl.ua();
+    out.uc(k) = ctrl.uc();
+    out.S(k) = ctrl.S();
+    out.theta_c(k) = ctrl.theta_c();
+    const Band& b = ctrl.band();
+    edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
+    edge_hi.advance(ctrl.tube_enabled() ? r(k) + b.upper : r(k));
+    plant.advance(u, d.size() != 0 ? d(k) : 0.0);
+  }
+  ctrl.set_band(band.lower, band.upper);
+}
+
+}  // namespace tmrac

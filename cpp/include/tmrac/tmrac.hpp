@@ -1,0 +1,13 @@
+// Umbrella header.
+#pragma once
+
+#include "tmrac/adaptive_law.hpp"
+#include "tmrac/discretization.hpp"
+#include "tmrac/errors.hpp"
+#include "tmrac/lyapunov.hpp"
+#include "tmrac/plant.hpp"
+#include "tmrac/projection.hpp"
+#include "tmrac/reference_model.hpp"
+#include "tmrac/simulate.hpp"
+#include "tmrac/state_feedback.hpp"
+#include "tmrac/tube.hpp"

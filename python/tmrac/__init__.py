@@ -1,0 +1,25 @@
+"""tmrac — Tube Model Reference Adaptive Control (Mirkin & Gutman, Automatica 49, 2013).
+
+The controllers and the simulation loop are C++ (``tmrac._core``); this package is
+a thin numpy layer over them.
+"""
+
+from ._core import InvalidParameterError, SimulationError, StepStatus, solve_lyapunov, zoh
+from ._version import __version__
+from .controllers import StateFeedbackTMRAC
+from .models import LinearPlant, ReferenceModel
+from .simulation import SimulationResult, simulate
+
+__all__ = [
+    "InvalidParameterError",
+    "LinearPlant",
+    "ReferenceModel",
+    "SimulationError",
+    "SimulationResult",
+    "StateFeedbackTMRAC",
+    "StepStatus",
+    "__version__",
+    "simulate",
+    "solve_lyapunov",
+    "zoh",
+]

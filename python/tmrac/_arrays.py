@@ -1,0 +1,79 @@
+"""Argument coercion shared by the Python API: numpy in, errors that name the argument."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._core import InvalidParameterError
+
+
+def _float_array(name, value):
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidParameterError(f"{name}: expected numbers, got {value!r}") from exc
+    return arr
+
+
+def matrix(name, value, n=None):
+    """A 2-D float array; checks it is n x n when n is given."""
+    arr = _float_array(name, value)
+    if arr.ndim != 2:
+        raise InvalidParameterError(f"{name}: expected a 2-D matrix, got shape {arr.shape}")
+    if n is not None and arr.shape != (n, n):
+        raise InvalidParameterError(f"{name}: expected shape ({n}, {n}), got {arr.shape}")
+    return arr
+
+
+def vector(name, value, n=None):
+    """A 1-D float array; an (n, 1) column is accepted as a vector."""
+    arr = _float_array(name, value)
+    if arr.ndim == 2 and arr.shape[1] == 1:
+        arr = arr[:, 0]
+    if arr.ndim != 1:
+        raise InvalidParameterError(f"{name}: expected a vector, got shape {arr.shape}")
+    if n is not None and arr.shape != (n,):
+        raise InvalidParameterError(f"{name}: expected {n} entries, got {arr.shape[0]}")
+    return arr
+
+
+def gain(name, value, n):
+    """A scalar means that multiple of the n x n identity; else an n x n matrix."""
+    arr = _float_array(name, value)
+    if arr.ndim == 0:
+        return float(arr) * np.eye(n)
+    return matrix(name, arr, n)
+
+
+def scalar(name, value):
+    arr = _float_array(name, value)
+    if arr.ndim != 0:
+        raise InvalidParameterError(f"{name}: expected a scalar, got shape {arr.shape}")
+    return float(arr)
+
+
+def signal(name, value, t):
+    """A per-step signal on the grid t: a number, an array of len(t), or a callable of t."""
+    if callable(value):
+        try:
+            out = np.array([value(tk) for tk in t], dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidParameterError(f"{name}: the callable must map t to a float") from exc
+        if out.shape != t.shape:
+            raise InvalidParameterError(f"{name}: the callable must return one float per t")
+    else:
+        arr = _float_array(name, value)
+        if arr.ndim == 0:
+            out = np.full(t.shape, float(arr))
+        elif arr.ndim == 1:
+            if arr.shape[0] != t.shape[0]:
+                raise InvalidParameterError(
+                    f"{name}: expected {t.shape[0]} samples (one per step), got {arr.shape[0]}"
+                )
+            out = np.ascontiguousarray(arr)
+        else:
+            raise InvalidParameterError(f"{name}: expected a number, a 1-D array or a callable")
+    if not np.all(np.isfinite(out)):
+        bad = int(np.flatnonzero(~np.isfinite(out))[0])
+        raise InvalidParameterError(f"{name}: non-finite value at step {bad}")
+    return out

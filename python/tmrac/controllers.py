@@ -1,0 +1,130 @@
+"""The controllers: thin subclasses of the C++ core that coerce and check arguments."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _arrays, _core
+from ._core import InvalidParameterError, StepStatus
+from .models import ReferenceModel
+
+
+def _tube(tube):
+    if tube is None:
+        return None
+    try:
+        lower, upper = tube
+    except (TypeError, ValueError) as exc:
+        raise InvalidParameterError(f"tube: expected (lower, upper) or None, got {tube!r}") from exc
+    return (_arrays.scalar("tube", lower), _arrays.scalar("tube", upper))
+
+
+def _sign(sign):
+    if isinstance(sign, bool) or not isinstance(sign, (int, np.integer)) or sign not in (1, -1):
+        raise InvalidParameterError(f"sign: must be +1 or -1, got {sign!r}")
+    return int(sign)
+
+
+class StateFeedbackTMRAC(_core.StateFeedbackTMRAC):
+    r"""State-feedback Tube MRAC (Section 3, Theorem 1), stepped at a fixed ``dt``.
+
+    Per step (SPEC §5): :math:`e = x - x_r`, :math:`S = e^T P b_r`,
+    :math:`\omega = [x; r]`, :math:`\eta = S\omega`,
+    :math:`\theta = \theta_I - \Gamma_p \eta`, :math:`v = \theta^T\omega`,
+    :math:`u_c = \mathrm{clamp}(-v/(1+\theta_c), u_c^-, u_c^+)`,
+    :math:`u_a = v + \theta_c u_c`, :math:`u = u_a + u_c`; then
+    :math:`x_r` advances by exact ZOH with input :math:`r + u_c`,
+    :math:`\theta_I \leftarrow \theta_I - h s \Gamma_I \eta` and
+    :math:`\theta_c \leftarrow \Pi(\theta_c - h s \gamma_c S u_c)`.
+
+    Parameters
+    ----------
+    reference : ReferenceModel
+        :math:`(A_r, b_r)`.
+    dt : float
+        Controller step :math:`h` [s], > 0.
+    tube : (float, float) or None
+        Band :math:`[u_c^-, u_c^+]`. ``None`` gives classical MRAC
+        (:math:`u_c \equiv 0`, :math:`\theta_c` unused).
+    gamma_i : float or array_like, shape (n+1, n+1)
+        Integral gain :math:`\Gamma_I = \Gamma_I^T > 0`; a scalar means a multiple of I.
+    gamma_p : float or array_like, shape (n+1, n+1)
+        Proportional gain :math:`\Gamma_p = \Gamma_p^T \ge 0`; default 0.
+    gamma_c : float
+        :math:`\theta_c` adaptation gain, > 0; default 1.
+    eps : float
+        Lower bound :math:`\epsilon` on :math:`|\theta_r^*|`, > 0; default 0.5.
+    Q : float or array_like, shape (n, n)
+        Lyapunov weight :math:`Q = Q^T > 0` in :math:`A_r^T P + P A_r + Q = 0`; default I.
+    theta0 : array_like, shape (n+1,), optional
+        Initial integral state :math:`\theta_I(0)`; default 0.
+    theta_c0 : float
+        Initial :math:`\theta_c`, default 0, clipped into :math:`s(1+\theta_c) \ge \epsilon`
+        (SPEC §5); the value used is ``theta_c_state`` after construction.
+    sign : {+1, -1}
+        :math:`s = \mathrm{sign}(\theta_r^*)`; default +1.
+    xr0 : array_like, shape (n,), optional
+        Initial reference state; default 0.
+
+    Raises
+    ------
+    InvalidParameterError
+        (a ``ValueError``) naming the parameter: non-Hurwitz :math:`A_r`, non-SPD
+        ``Q`` or ``gamma_i``, ``gamma_p`` not PSD, wrong shapes, ``lower > upper``,
+        ``eps <= 0``, ``gamma_c <= 0``, ``dt <= 0``, non-finite entries, ``sign`` not ±1.
+
+    Notes
+    -----
+    After :meth:`step`, the attributes ``e, xr, S, omega, eta, theta, theta_c, v,
+    ua, uc, u`` hold that step's values (all at :math:`t_k`); ``xr_state``,
+    ``theta_i_state`` and ``theta_c_state`` hold the state carried to the next step.
+    ``status`` tells whether the sample was used: a non-finite ``x`` or ``r``
+    returns the last good ``u`` and leaves every state untouched.
+    """
+
+    def __init__(self, reference, dt, tube, gamma_i, gamma_p=0.0, gamma_c=1.0, eps=0.5, Q=None,
+                 theta0=None, theta_c0=0.0, sign=1, xr0=None):
+        if not isinstance(reference, ReferenceModel):
+            raise InvalidParameterError(
+                f"reference: expected a tmrac.ReferenceModel, got {type(reference).__name__}"
+            )
+        n = reference.order
+        empty = np.zeros(0)
+        super().__init__(
+            A_r=reference.A,
+            b_r=reference.b,
+            dt=_arrays.scalar("dt", dt),
+            tube=_tube(tube),
+            Q=np.eye(n) if Q is None else _arrays.gain("Q", Q, n),
+            gamma_i=_arrays.gain("gamma_i", gamma_i, n + 1),
+            gamma_p=_arrays.gain("gamma_p", gamma_p, n + 1),
+            gamma_c=_arrays.scalar("gamma_c", gamma_c),
+            eps=_arrays.scalar("eps", eps),
+            sign=_sign(sign),
+            theta0=empty if theta0 is None else _arrays.vector("theta0", theta0, n + 1),
+            theta_c0=_arrays.scalar("theta_c0", theta_c0),
+            xr0=empty if xr0 is None else _arrays.vector("xr0", xr0, n),
+        )
+        self.reference = reference
+
+    @property
+    def tube(self):
+        """The band ``(lower, upper)``, or ``None`` for classical MRAC. Settable between steps."""
+        return self._band if self.tube_enabled else None
+
+    @tube.setter
+    def tube(self, band):
+        if not self.tube_enabled:
+            raise InvalidParameterError("tube: this controller is classical MRAC (built with tube=None)")
+        lower, upper = _tube(band)
+        if not self._set_band(lower, upper):
+            raise InvalidParameterError(f"tube: need finite lower <= upper, got ({lower}, {upper})")
+
+    @property
+    def ok(self) -> bool:
+        """Whether the last step used its sample."""
+        return self.status == StepStatus.ok
+
+    def __repr__(self):
+        return (f"StateFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
+                f"sign={self.sign}, eps={self.eps})")

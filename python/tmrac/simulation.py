@@ -1,0 +1,151 @@
+"""Closed-loop simulation: the loop runs in C++; this module shapes inputs and outputs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _arrays, _core
+from ._core import InvalidParameterError
+from .controllers import StateFeedbackTMRAC
+from .models import LinearPlant
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """One closed-loop run. Row ``k`` holds the values at ``t[k] = k*dt``, before step k's update.
+
+    Attributes
+    ----------
+    t : (N,) time [s]
+    r : (N,) reference input; ``d`` : (N,) input disturbance
+    x, xr, e : (N, n) plant state, reference state, tracking error ``x - xr``
+    xr_lower, xr_upper : (N, n) tube edges: the reference model driven from the same
+        start by ``r + uc_lower`` and ``r + uc_upper`` (SPEC §8); equal to ``xr`` for
+        classical MRAC
+    u, ua, uc : (N,) control, adaptive part, goal correction
+    S : (N,) ``e^T P b_r``
+    omega, theta : (N, n+1) regressor ``[x, r]`` and gains
+    theta_c : (N,) correction gain
+    uc_lower, uc_upper : (N,) the band used at each step (zeros for classical MRAC)
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    d: np.ndarray
+    x: np.ndarray
+    xr: np.ndarray
+    e: np.ndarray
+    xr_lower: np.ndarray
+    xr_upper: np.ndarray
+    u: np.ndarray
+    ua: np.ndarray
+    uc: np.ndarray
+    S: np.ndarray
+    omega: np.ndarray
+    theta: np.ndarray
+    theta_c: np.ndarray
+    uc_lower: np.ndarray
+    uc_upper: np.ndarray
+    dt: float
+    tube: bool
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n_steps(self) -> int:
+        return self.t.shape[0]
+
+    def effort(self, t_end=None) -> float:
+        """:math:`\\int_0^{t_{end}} u^2 dt` with u held on each step (rectangle rule is exact)."""
+        k = self.n_steps if t_end is None else int(round(t_end / self.dt))
+        return float(np.sum(self.u[:k] ** 2) * self.dt)
+
+    def summary(self) -> dict:
+        """Peak |u|, ∫u² over the first second and the whole run, final |e|."""
+        return {
+            "peak_abs_u": float(np.max(np.abs(self.u))),
+            "effort_1s": self.effort(min(1.0, self.t[-1] + self.dt)),
+            "effort_total": self.effort(),
+            "final_abs_e": float(np.linalg.norm(self.e[-1])),
+        }
+
+
+def _steps(t_final, dt):
+    t_final = _arrays.scalar("t_final", t_final)
+    if not np.isfinite(t_final) or t_final <= 0:
+        raise InvalidParameterError(f"t_final: must be finite and > 0, got {t_final}")
+    n = int(round(t_final / dt))
+    if n < 1:
+        raise InvalidParameterError(f"t_final: {t_final} is shorter than one step dt={dt}")
+    return n
+
+
+def simulate(plant, ctrl, r, t_final, d=0.0, tube=None) -> SimulationResult:
+    """Run plant and controller in closed loop for ``N = round(t_final / dt)`` steps.
+
+    Both start from their initial states (the controller is reset first); the
+    controller's ``dt`` is the step, and the plant is advanced by its exact ZOH
+    with input ``u_k + d_k``.
+
+    Parameters
+    ----------
+    plant : LinearPlant
+    ctrl : StateFeedbackTMRAC
+    r : float, array_like of shape (N,), or callable ``t -> float``
+        Reference input sampled at ``t_k = k * dt``.
+    t_final : float
+        Horizon [s].
+    d : float, array_like (N,), or callable
+        Input disturbance; default 0.
+    tube : None or (lower, upper) with each a float, array (N,) or callable
+        Per-step band; default the controller's own. Only for tube controllers.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    InvalidParameterError
+        For a bad argument (named in the message).
+    SimulationError
+        If the loop stops producing finite values; the message gives the step.
+    """
+    if not isinstance(plant, LinearPlant):
+        raise InvalidParameterError(f"plant: expected a tmrac.LinearPlant, got {type(plant).__name__}")
+    if not isinstance(ctrl, StateFeedbackTMRAC):
+        raise InvalidParameterError(
+            f"ctrl: expected a tmrac.StateFeedbackTMRAC, got {type(ctrl).__name__}"
+        )
+    if plant.order != ctrl.order:
+        raise InvalidParameterError(
+            f"plant: has order {plant.order} but the controller has order {ctrl.order}"
+        )
+    n_steps = _steps(t_final, ctrl.dt)
+    t = np.arange(n_steps) * ctrl.dt
+    r_arr = _arrays.signal("r", r, t)
+    d_arr = _arrays.signal("d", d, t)
+    empty = np.zeros(0)
+    if tube is not None:
+        if not ctrl.tube_enabled:
+            raise InvalidParameterError("tube: a band was given for a classical controller")
+        try:
+            lo, hi = tube
+        except (TypeError, ValueError) as exc:
+            raise InvalidParameterError("tube: expected (lower, upper)") from exc
+        lo, hi = _arrays.signal("tube lower", lo, t), _arrays.signal("tube upper", hi, t)
+        if np.any(lo > hi):
+            k = int(np.flatnonzero(lo > hi)[0])
+            raise InvalidParameterError(f"tube: lower > upper at step {k}")
+    elif ctrl.tube_enabled:
+        lo, hi = np.full(n_steps, ctrl.tube[0]), np.full(n_steps, ctrl.tube[1])
+    else:
+        lo = hi = np.zeros(n_steps)
+    banded = tube is not None
+    out = _core.simulate_state_feedback(
+        ctrl, plant.A, plant.b, plant.x0, r_arr,
+        lo if banded else empty, hi if banded else empty, d_arr,
+    )
+    return SimulationResult(t=t, r=r_arr, d=d_arr, uc_lower=lo, uc_upper=hi, dt=ctrl.dt,
+                            tube=ctrl.tube_enabled, **out)
