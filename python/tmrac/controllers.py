@@ -20,7 +20,8 @@ def _tube(tube):
 
 
 def _sign(sign):
-    if isinstance(sign, bool) or not isinstance(sign, (int, np.integer)) or sign not in (1, -1):
+    if isinstance(sign, bool) or not isinstance(sign, (int, float, np.integer, np.floating)) \
+            or sign not in (1, -1):
         raise InvalidParameterError(f"sign: must be +1 or -1, got {sign!r}")
     return int(sign)
 

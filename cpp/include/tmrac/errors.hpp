@@ -24,9 +24,16 @@ class InvalidParameter : public std::invalid_argument {
 
 namespace check {
 
+//! Shortest readable form of a number for messages (std::to_string pads).
+inline std::string num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
 inline void finite(double value, const char* name) {
   if (!std::isfinite(value)) {
-    throw InvalidParameter(name, "must be finite, got " + std::to_string(value));
+    throw InvalidParameter(name, "must be finite, got " + num(value));
   }
 }
 
@@ -80,7 +87,7 @@ void positive_definite(const Eigen::MatrixBase<Derived>& m, const char* name) {
   const double lo = min_eigenvalue(m);
   if (!(lo > 0.0)) {
     throw InvalidParameter(name, "must be positive definite, smallest eigenvalue is " +
-                                     std::to_string(lo));
+                                     num(lo));
   }
 }
 
@@ -93,7 +100,7 @@ void positive_semidefinite(const Eigen::MatrixBase<Derived>& m, const char* name
   const double scale = std::max(1.0, m.cwiseAbs().maxCoeff());
   if (lo < -1e-12 * scale) {
     throw InvalidParameter(name, "must be positive semidefinite, smallest eigenvalue is " +
-                                     std::to_string(lo));
+                                     num(lo));
   }
 }
 
@@ -111,13 +118,13 @@ void hurwitz(const Eigen::MatrixBase<Derived>& m, const char* name) {
   const double abscissa = spectral_abscissa(m);
   if (!(abscissa < 0.0)) {
     throw InvalidParameter(name, "must be Hurwitz (all eigenvalues with negative real part), "
-                                 "largest real part is " + std::to_string(abscissa));
+                                 "largest real part is " + num(abscissa));
   }
 }
 
 inline void positive(double value, const char* name) {
   finite(value, name);
-  if (!(value > 0.0)) throw InvalidParameter(name, "must be > 0, got " + std::to_string(value));
+  if (!(value > 0.0)) throw InvalidParameter(name, "must be > 0, got " + num(value));
 }
 
 inline void sign(int s, const char* name) {
@@ -129,8 +136,8 @@ inline void band(double lower, double upper, const char* name) {
     throw InvalidParameter(name, "bounds must be finite");
   }
   if (lower > upper) {
-    throw InvalidParameter(name, "lower bound " + std::to_string(lower) +
-                                     " exceeds upper bound " + std::to_string(upper));
+    throw InvalidParameter(name, "lower bound " + num(lower) +
+                                     " exceeds upper bound " + num(upper));
   }
 }
 

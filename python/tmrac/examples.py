@@ -1,0 +1,98 @@
+"""The paper's examples, set up exactly as SPEC §6 fixes them."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from dataclasses import dataclass
+
+from .controllers import StateFeedbackTMRAC
+from .models import LinearPlant, ReferenceModel
+from .simulation import SimulationResult, simulate
+
+#: SPEC §6: plant, reference model, gains and run settings of Example 1.
+EXAMPLE1 = dict(a=1.0, b=0.5, a_r=-5.0, b_r=2.0, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6,
+                gamma_c=1.0, eps=0.5, Q=5.0, y0=0.0, dt=1e-3, t_final=10.0)
+
+
+@dataclass(frozen=True)
+class ComparisonResult:
+    """A tube run and the classical MRAC run it is compared with."""
+
+    tube: SimulationResult
+    classical: SimulationResult
+    r: float           #: reference of the tube run
+    r_adjusted: float  #: r + u_c(T): the classical run's reference (the paper's "adjusted r")
+
+    def table(self) -> str:
+        """Peak |u|, ∫u²dt over the first 1 s and the whole run, final |e|."""
+        return effort_table({"tube": self.tube, "classical": self.classical})
+
+
+def effort_table(results) -> str:
+    """A plain-text table of :meth:`SimulationResult.summary` for named runs."""
+    head = f"{'run':<12}{'peak |u|':>12}{'∫u² 0-1 s':>14}{'∫u² total':>14}{'final |e|':>12}"
+    lines = [head, "-" * len(head)]
+    for name, res in results.items():
+        s = res.summary()
+        lines.append(f"{name:<12}{s['peak_abs_u']:>12.4f}{s['effort_1s']:>14.4f}"
+                     f"{s['effort_total']:>14.4f}{s['final_abs_e']:>12.2e}")
+    return "\n".join(lines)
+
+
+def example1(r=3.0, t_final=None, dt=None) -> ComparisonResult:
+    """Example 1 (Section 3.4): scalar unstable plant, tube run and classical run.
+
+    Plant ``y' = y + 0.5 u``, reference ``y_r' = -5 y_r + 2 u_r``, tube ``[-1, 1]``,
+    ``Γ_I = 9, Γ_p = 0.6, γ_c = 1, ε = 0.5, Q = 5`` (so ``S = e``), ``y(0) = 0``,
+    ``dt = 1e-3``, ``T = 10 s``. The classical run uses ``r + u_c(T)`` of the tube run.
+    """
+    p = EXAMPLE1
+    dt = p["dt"] if dt is None else dt
+    t_final = p["t_final"] if t_final is None else t_final
+    ref = ReferenceModel(A=[[p["a_r"]]], b=[p["b_r"]])
+    plant = LinearPlant(A=[[p["a"]]], b=[p["b"]], x0=[p["y0"]])
+    gains = dict(gamma_i=p["gamma_i"], gamma_p=p["gamma_p"], Q=p["Q"])
+    tube_ctrl = StateFeedbackTMRAC(ref, dt=dt, tube=p["tube"], gamma_c=p["gamma_c"],
+                                   eps=p["eps"], **gains)
+    tube = simulate(plant, tube_ctrl, r=r, t_final=t_final)
+    r_adjusted = float(r + tube.uc[-1])
+    classical_ctrl = StateFeedbackTMRAC(ref, dt=dt, tube=None, **gains)
+    classical = simulate(plant, classical_ctrl, r=r_adjusted, t_final=t_final)
+    return ComparisonResult(tube=tube, classical=classical, r=float(r), r_adjusted=r_adjusted)
+
+
+def main(argv=None) -> int:
+    """Run Example 1 for r = +3 and r = -3, print the effort tables, write the figures."""
+    parser = argparse.ArgumentParser(description="tmrac: the paper's Example 1 (Figs. 2-4)")
+    parser.add_argument("--outdir", default="out", help="where the PNG figures go (default: out)")
+    parser.add_argument("--no-plot", action="store_true", help="print the tables only")
+    args = parser.parse_args(argv)
+
+    runs = {3.0: example1(r=3.0), -3.0: example1(r=-3.0)}
+    for r, cmp in runs.items():
+        print(f"Example 1, r = {r:+g} (classical run with adjusted r = {cmp.r_adjusted:+g})")
+        print(cmp.table())
+        print()
+    if args.no_plot:
+        return 0
+    from . import plot  # matplotlib is optional
+
+    os.makedirs(args.outdir, exist_ok=True)
+    written = []
+    for fig_no, r in ((2, 3.0), (3, -3.0)):
+        path = os.path.join(args.outdir, f"fig{fig_no}_example1_r{r:+g}.png")
+        fig = plot.tube_comparison(runs[r].tube, runs[r].classical,
+                                   title=f"Example 1, r = {r:+g}")
+        fig.savefig(path, dpi=120)
+        written.append(path)
+    path = os.path.join(args.outdir, "fig4_example1_regressor_gains.png")
+    plot.regressor_and_gains(runs[3.0].tube, title="Example 1, r = +3").savefig(path, dpi=120)
+    written.append(path)
+    for path in written:
+        print("wrote", path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

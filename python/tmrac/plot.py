@@ -1,0 +1,74 @@
+"""Figures in the style of the paper's Figs. 2-5 (matplotlib, optional dependency)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
+    import os
+
+    if not os.environ.get("DISPLAY") and not os.environ.get("MPLBACKEND"):
+        matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def tube_comparison(tube, classical=None, component=0, title=None):
+    """Upper: output, reference and the shaded tube; lower: ``|u|`` tube vs classical.
+
+    Parameters
+    ----------
+    tube : SimulationResult
+        The run with the tube on.
+    classical : SimulationResult, optional
+        The classical MRAC run to compare ``|u|`` with.
+    component : int
+        Which state to draw in the upper plot (the output for Example 1).
+    """
+    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    t = tube.t
+    lo, hi = tube.xr_lower[:, component], tube.xr_upper[:, component]
+    top.fill_between(t, np.minimum(lo, hi), np.maximum(lo, hi), color="0.85",
+                     label="tube $[y_r^-, y_r^+]$")
+    top.plot(t, lo, color="0.5", lw=0.8, label="$y_r^-$")
+    top.plot(t, hi, color="0.3", lw=0.8, label="$y_r^+$")
+    top.plot(t, tube.xr[:, component], "r--", lw=1.2, label="$y_r$")
+    top.plot(t, tube.x[:, component], "b", lw=1.2, label="$y$")
+    top.set_ylabel("output")
+    top.legend(loc="best", fontsize=8)
+    top.grid(True, alpha=0.3)
+    bottom.plot(t, np.abs(tube.u), "b", lw=1.2, label="$|u|$ with tube")
+    if classical is not None:
+        bottom.plot(classical.t, np.abs(classical.u), "g", lw=1.2, label="$|u|$ classical MRAC")
+    bottom.set_xlabel("t [s]")
+    bottom.set_ylabel("$|u|$")
+    bottom.legend(loc="best", fontsize=8)
+    bottom.grid(True, alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def regressor_and_gains(res, title=None):
+    """Fig. 4: the regressor ``ω(t)`` and the gains ``θ(t)`` (and ``θ_c``)."""
+    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    m = res.omega.shape[1]
+    names = [f"x_{i + 1}" for i in range(m - 1)] if m > 2 else ["y"]
+    names.append("r")
+    for i in range(m):
+        top.plot(res.t, res.omega[:, i], lw=1.2, label=f"$\\omega_{{{names[i]}}}$")
+        bottom.plot(res.t, res.theta[:, i], lw=1.2, label=f"$\\theta_{{{names[i]}}}$")
+    if res.tube:
+        bottom.plot(res.t, res.theta_c, lw=1.2, ls="--", label="$\\theta_c$")
+    top.set_ylabel("regressor $\\omega$")
+    bottom.set_ylabel("gains $\\theta$")
+    bottom.set_xlabel("t [s]")
+    for ax in (top, bottom):
+        ax.legend(loc="best", fontsize=8)
+        ax.grid(True, alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,99 @@
+"""The real-time call ctrl.step: same numbers as simulate, reset, bad samples."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import tmrac
+
+
+def example1_controller(**kw):
+    ref = tmrac.ReferenceModel(A=[[-5.0]], b=[2.0])
+    args = dict(dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, gamma_c=1.0, eps=0.5, Q=5.0)
+    args.update(kw)
+    return tmrac.StateFeedbackTMRAC(ref, **args)
+
+
+def zoh_plant(A, b, dt):
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n] = A * dt, b * dt
+    E = expm(M)
+    return E[:n, :n], E[:n, n]
+
+
+def manual_loop(ctrl, A, b, r, steps):
+    Phi, Gam = zoh_plant(A, b, ctrl.dt)
+    x = np.zeros(A.shape[0])
+    rec = {k: [] for k in ("u", "uc", "ua", "S", "theta_c", "theta", "e", "xr", "omega")}
+    for k in range(steps):
+        u = ctrl.step(x, r[k])
+        assert ctrl.status == tmrac.StepStatus.ok and u == ctrl.u
+        for name in rec:
+            rec[name].append(np.copy(getattr(ctrl, name)))
+        x = Phi @ x + Gam * u
+    return {k: np.array(v) for k, v in rec.items()}
+
+
+@pytest.mark.parametrize("tube", [(-1.0, 1.0), None])
+def test_step_by_step_equals_simulate(tube):
+    steps = 3000
+    r = 3.0 * np.sign(np.sin(np.arange(steps) * 1e-3 * 2 * np.pi / 1.5) + 1e-9)
+    ctrl = example1_controller(tube=tube)
+    res = tmrac.simulate(tmrac.LinearPlant([[1.0]], [0.5]), ctrl, r=r, t_final=3.0)
+    ctrl.reset()
+    man = manual_loop(ctrl, np.array([[1.0]]), np.array([0.5]), r, steps)
+    for name in ("u", "uc", "ua", "S", "theta_c"):
+        np.testing.assert_allclose(man[name], getattr(res, name), rtol=1e-13, atol=1e-13)
+    for name in ("theta", "e", "xr", "omega"):
+        np.testing.assert_allclose(man[name], getattr(res, name), rtol=1e-13, atol=1e-13)
+
+
+def test_reset_restarts_identically():
+    ctrl = example1_controller(theta0=[0.3, -0.2], theta_c0=0.1, xr0=[0.5])
+    plant = tmrac.LinearPlant([[1.0]], [0.5], x0=[0.2])
+    a = tmrac.simulate(plant, ctrl, r=2.0, t_final=1.0)
+    assert not np.allclose(ctrl.theta_i_state, [0.3, -0.2])  # it adapted
+    b = tmrac.simulate(plant, ctrl, r=2.0, t_final=1.0)  # simulate resets first
+    np.testing.assert_array_equal(a.u, b.u)
+    ctrl.reset()
+    np.testing.assert_array_equal(ctrl.theta_i_state, [0.3, -0.2])
+    assert ctrl.theta_c_state == 0.1
+    np.testing.assert_array_equal(ctrl.xr_state, [0.5])
+    assert a.xr[0, 0] == 0.5 and a.x[0, 0] == 0.2
+
+
+def test_infeasible_theta_c0_is_clipped_per_spec():
+    # SPEC §5: theta_c,0 is clipped into s(1 + theta_c) >= eps.
+    assert example1_controller(theta_c0=-0.9, eps=0.5).theta_c_state == pytest.approx(-0.5)
+    assert example1_controller(sign=-1, eps=0.5).theta_c_state == pytest.approx(-1.5)
+
+
+@pytest.mark.parametrize("bad", [(math.nan, 1.0), (0.1, math.nan), (math.inf, 1.0)])
+def test_bad_sample_leaves_state_untouched(bad):
+    ctrl = example1_controller()
+    good_u = [ctrl.step([0.1 * k], 3.0) for k in range(5)][-1]
+    before = (ctrl.theta_i_state, ctrl.theta_c_state, ctrl.xr_state)
+    u = ctrl.step([bad[0]], bad[1])
+    assert ctrl.status == tmrac.StepStatus.invalid_input and not ctrl.ok
+    assert u == good_u
+    np.testing.assert_array_equal(ctrl.theta_i_state, before[0])
+    assert ctrl.theta_c_state == before[1]
+    np.testing.assert_array_equal(ctrl.xr_state, before[2])
+    ctrl.step([0.5], 3.0)
+    assert ctrl.ok
+
+
+def test_bad_sample_before_any_step_returns_zero():
+    ctrl = example1_controller()
+    assert ctrl.step([math.nan], 1.0) == 0.0
+
+
+def test_diverging_loop_raises_with_step():
+    # A huge initial state overflows u within a few steps.
+    ctrl = example1_controller(gamma_i=1e6)
+    plant = tmrac.LinearPlant([[1.0]], [0.5], x0=[1e150])
+    with pytest.raises(tmrac.SimulationError, match=r"^step \d+"):
+        tmrac.simulate(plant, ctrl, r=1.0, t_final=1.0)
