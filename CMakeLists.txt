@@ -56,6 +56,10 @@ endif()
 if(TMRAC_BUILD_TESTS)
   enable_testing()
   add_subdirectory(cpp/tests)
+  # The README's C++ example doubles as a smoke test.
+  add_executable(example_embed_loop examples/cpp/embed_loop.cpp)
+  target_link_libraries(example_embed_loop PRIVATE tmrac::tmrac)
+  add_test(NAME example_embed_loop COMMAND example_embed_loop)
 endif()
 
 if(TMRAC_BUILD_BENCH)

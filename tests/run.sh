@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Every test of tmrac: installs what they need, then the C++ tests (CTest,
+# plain and under AddressSanitizer + UBSan) and the Python tests (pytest).
+# PYTHON selects the interpreter (default: python3).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+
+"$PY" -m pip install --quiet --disable-pip-version-check ".[test]" "cmeel-eigen>=3.4,<4" "cmake>=3.18" ninja
+
+if [ ! -f /usr/include/doctest/doctest.h ]; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq doctest-dev >/dev/null
+  else
+    echo "The C++ tests need doctest: sudo apt-get install doctest-dev" >&2
+    exit 1
+  fi
+fi
+
+cmake_tests() {  # build dir, extra CMake arguments
+  local dir=$1
+  shift
+  cmake -S . -B "$dir" -G Ninja -DTMRAC_BUILD_TESTS=ON -DPython_EXECUTABLE="$(command -v "$PY")" "$@" >/dev/null
+  cmake --build "$dir" -j 2
+  ctest --test-dir "$dir" --output-on-failure
+}
+cmake_tests build/cpp -DCMAKE_BUILD_TYPE=Release
+cmake_tests build/cpp-sanitize -DCMAKE_BUILD_TYPE=Debug -DTMRAC_SANITIZE=ON
+
+"$PY" -m pytest -q "$@"
