@@ -47,7 +47,7 @@ def reference_run(A, b, x0, Ar, br, h, r, d, band, Gi, Gp, gc, eps, Q, theta0, t
         S = e @ Pb
         om = np.r_[x, r[k]]
         eta = S * om
-        th = thI - Gp @ eta
+        th = thI - s * (Gp @ eta)  # s on the P term: see the note in adaptive_law.hpp
         v = th @ om
         if band is not None:
             uc = min(max(-v / (1.0 + thc), band[0][k]), band[1][k])
@@ -108,14 +108,12 @@ def case(name):
         c["band"] = None
     elif name == "negative_sign":
         # b -> -b: theta_r* = 6 / -1.5 < 0; default theta_c0 = 0 must be clipped to -1 - eps.
-        # Gamma_p = 0 for s = -1: SPEC's theta = theta_I - Gamma_p eta carries no s, which makes
-        # the P term destabilising for s = -1 (this loop diverges with it; see report).
-        c.update(b=-B3, s=-1, thc0=0.0, theta0=-c["theta0"], Gp=np.zeros((4, 4)))
+        c.update(b=-B3, s=-1, thc0=0.0, theta0=-c["theta0"])
     elif name == "projection":
         c.update(gc=200.0, thc0=-0.3, xr0=np.array([1.5, -1.0, 0.5]))
     elif name == "projection_negative_sign":
         c.update(b=-B3, s=-1, thc0=-1.7, gc=200.0, theta0=-c["theta0"],
-                 xr0=np.array([1.5, -1.0, 0.5]), Gp=np.zeros((4, 4)))
+                 xr0=np.array([1.5, -1.0, 0.5]))
     elif name == "moving_band":
         c.update(band=(-1.0 - 0.5 * np.sin(1.3 * t), 0.5 + 0.8 * np.cos(0.7 * t)),
                  d=0.3 * np.sin(5.0 * t), sim_band=True)

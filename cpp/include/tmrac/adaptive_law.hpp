@@ -1,6 +1,8 @@
 // PI adaptive law (10) written with an integral state:
-//   theta = theta_I - Gamma_p eta,   theta_I' = -s Gamma_I eta,
-// integrated by forward Euler at the controller step h.
+//   theta = theta_I - s Gamma_p eta,   theta_I' = -s Gamma_I eta,
+// integrated by forward Euler at the controller step h. The s on the
+// proportional term makes it -2 eta^T Gamma_p eta / |theta_r*| in V' for
+// either sign (SPEC §2 omits it, which destabilises s = -1 for Gamma_p > 0).
 #pragma once
 
 #include <Eigen/Dense>
@@ -37,7 +39,7 @@ class PIAdaptiveLaw {
     } else {
       theta0_ = Vector::Zero(m);
     }
-    gamma_p_ = 0.5 * (Gp + Gp.transpose());
+    gamma_p_ = (sign * 0.5) * (Gp + Gp.transpose());
     step_gain_ = (h * sign * 0.5) * (gamma_i + gamma_i.transpose());
     theta_i_ = theta0_;
   }
@@ -49,7 +51,7 @@ class PIAdaptiveLaw {
   template <class Derived>
   void set_theta_i(const Eigen::MatrixBase<Derived>& theta_i) noexcept { theta_i_ = theta_i; }
 
-  //! theta = theta_I - Gamma_p eta.
+  //! theta = theta_I - s Gamma_p eta.
   template <class DerivedEta, class DerivedTheta>
   void gains(const Eigen::MatrixBase<DerivedEta>& eta,
              Eigen::MatrixBase<DerivedTheta>& theta) const noexcept {
@@ -65,7 +67,7 @@ class PIAdaptiveLaw {
   void reset() noexcept { theta_i_ = theta0_; }
 
  private:
-  Matrix gamma_p_;
+  Matrix gamma_p_;    // s Gamma_p
   Matrix step_gain_;  // h s Gamma_I
   Vector theta0_;
   Vector theta_i_;

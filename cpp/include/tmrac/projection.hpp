@@ -4,6 +4,8 @@
 #pragma once
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
 #include "tmrac/errors.hpp"
 
@@ -22,6 +24,12 @@ class CorrectionGain {
     check::positive(h, "dt");
     sign_ = sign;
     eps_ = eps;
+    // The edge of the feasible set, nudged so that s (1 + edge) >= eps holds
+    // in floating point too, not only in exact arithmetic.
+    edge_ = sign > 0 ? eps - 1.0 : -1.0 - eps;
+    const double inward = sign > 0 ? std::numeric_limits<double>::infinity()
+                                   : -std::numeric_limits<double>::infinity();
+    while (sign * (1.0 + edge_) < eps) edge_ = std::nextafter(edge_, inward);
     step_gain_ = h * sign * gamma_c;
     theta_c0_ = project(theta_c0);
     theta_c_ = theta_c0_;
@@ -30,11 +38,13 @@ class CorrectionGain {
   double value() const noexcept { return theta_c_; }
   double initial() const noexcept { return theta_c0_; }
   double eps() const noexcept { return eps_; }
+  //! The boundary value of theta_c: s (1 + edge) >= eps exactly in floating point.
+  double edge() const noexcept { return edge_; }
   int sign() const noexcept { return sign_; }
 
   //! Clip onto s (1 + theta_c) >= eps.
   double project(double theta_c) const noexcept {
-    return sign_ > 0 ? std::max(theta_c, eps_ - 1.0) : std::min(theta_c, -1.0 - eps_);
+    return sign_ > 0 ? std::max(theta_c, edge_) : std::min(theta_c, edge_);
   }
 
   bool feasible(double theta_c) const noexcept { return sign_ * (1.0 + theta_c) >= eps_; }
@@ -48,6 +58,7 @@ class CorrectionGain {
  private:
   int sign_ = 1;
   double eps_ = 0.5;
+  double edge_ = -0.5;      // boundary value of theta_c
   double step_gain_ = 0.0;  // h s gamma_c
   double theta_c0_ = 0.0;
   double theta_c_ = 0.0;

@@ -10,4 +10,6 @@
 #include "tmrac/reference_model.hpp"
 #include "tmrac/simulate.hpp"
 #include "tmrac/state_feedback.hpp"
+#include "tmrac/step_status.hpp"
 #include "tmrac/tube.hpp"
+#include "tmrac/tube_adaptation.hpp"

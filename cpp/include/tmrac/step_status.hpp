@@ -1,0 +1,13 @@
+// What a controller step did with its sample.
+#pragma once
+
+namespace tmrac {
+
+//! What a step did with its sample.
+enum class StepStatus {
+  ok = 0,             //!< u computed, internal state advanced
+  invalid_input = 1,  //!< non-finite or mis-sized x or r: last good u returned, state untouched
+  invalid_output = 2  //!< the computed u was not finite: last good u returned, state untouched
+};
+
+}  // namespace tmrac
