@@ -16,6 +16,7 @@ using CRefV = Eigen::Ref<const VectorXd>;
 namespace {
 
 using SF = tmrac::StateFeedbackTMRAC<Eigen::Dynamic>;
+using OF = tmrac::OutputFeedbackTMRAC<Eigen::Dynamic, Eigen::Dynamic>;
 
 py::array_t<double> rows(Eigen::Index steps, Eigen::Index cols) {
   return py::array_t<double>({static_cast<py::ssize_t>(steps), static_cast<py::ssize_t>(cols)});
@@ -56,6 +57,52 @@ py::dict simulate_state_feedback(SF& ctrl, const MatrixXd& A, const VectorXd& b,
   return out;
 }
 
+py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b,
+                                  const VectorXd& c, const VectorXd& x0, const CRefV& r,
+                                  const CRefV& lower, const CRefV& upper, const CRefV& d,
+                                  bool allow_nonminimum_phase) {
+  tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0, c);
+  const Eigen::Index steps = r.size(), n = ctrl.order();
+  py::dict out;
+  auto mat = [&](const char* name, Eigen::Index cols) {
+    auto a = rows(steps, cols);
+    out[name] = a;
+    return a;
+  };
+  auto vec = [&](const char* name) {
+    py::array_t<double> a(static_cast<py::ssize_t>(steps));
+    out[name] = a;
+    return a;
+  };
+  auto x = mat("x", n), omega = mat("omega", 2 * n), theta = mat("theta", 2 * n);
+  auto y = vec("y"), yr = vec("yr"), e = vec("e"), lo = vec("yr_lower"), hi = vec("yr_upper"),
+       u = vec("u"), ua = vec("ua"), uc = vec("uc"), theta_c = vec("theta_c");
+  tmrac::OutputFeedbackRecord rec{map(x),       map(omega),  map(theta),  map_vec(y),
+                                  map_vec(yr),  map_vec(e),  map_vec(lo), map_vec(hi),
+                                  map_vec(u),   map_vec(ua), map_vec(uc), map_vec(theta_c)};
+  {
+    py::gil_scoped_release release;
+    tmrac::simulate(plant, ctrl, r, lower, upper, d, rec, allow_nonminimum_phase);
+  }
+  return out;
+}
+
+template <class Params>
+void fill_adaptation(Params& p, double dt, const std::optional<std::pair<double, double>>& tube,
+                     const MatrixXd& gamma_i, const MatrixXd& gamma_p, double gamma_c,
+                     double eps, int sign, const VectorXd& theta0, double theta_c0) {
+  p.dt = dt;
+  p.tube = tube.has_value();
+  if (tube) p.band = {tube->first, tube->second};
+  p.gamma_i = gamma_i;
+  p.gamma_p = gamma_p;
+  p.gamma_c = gamma_c;
+  p.eps = eps;
+  p.sign = sign;
+  p.theta0 = theta0;
+  p.theta_c0 = theta_c0;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -82,8 +129,43 @@ PYBIND11_MODULE(_core, m) {
       py::arg("A"), py::arg("b"), py::arg("dt"), "(Phi, Gamma) of the exact ZOH discretisation.");
   m.def(
       "check_reference_model",
-      [](const MatrixXd& A, const VectorXd& b) { tmrac::ReferenceModel(A, b); }, py::arg("A"),
-      py::arg("b"));
+      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c) { tmrac::ReferenceModel(A, b, c); },
+      py::arg("A"), py::arg("b"), py::arg("c"));
+  m.def(
+      "realize",
+      [](const VectorXd& num, const VectorXd& den) {
+        const auto ss = tmrac::realize(num, den, "num/den");
+        return py::make_tuple(ss.A, ss.b, ss.c);
+      },
+      py::arg("num"), py::arg("den"),
+      "(A, b, c) of the controllable canonical realisation of num/den (highest power first).");
+  m.def(
+      "transfer_function",
+      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c) {
+        tmrac::check::square(A, "A");
+        tmrac::check::shape(b, A.rows(), 1, "b");
+        tmrac::check::shape(c, A.rows(), 1, "c");
+        VectorXd num, den;
+        tmrac::transfer_function(A, b, c, num, den);
+        return py::make_tuple(num, den);
+      },
+      py::arg("A"), py::arg("b"), py::arg("c"), "(num, den) of c^T (sI - A)^-1 b, den monic.");
+  m.def(
+      "strictly_positive_real",
+      [](const VectorXd& num, const VectorXd& den) {
+        std::string why;
+        const bool ok = tmrac::strictly_positive_real(num, den, &why);
+        return py::make_tuple(ok, why);
+      },
+      py::arg("num"), py::arg("den"), "(is SPR, reason if not) for num/den.");
+  m.def(
+      "check_output_plant",
+      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c, const OF& ctrl,
+         bool allow_nonminimum_phase) {
+        tmrac::check_output_plant({A, b, c}, ctrl.reference(), ctrl.sign(), allow_nonminimum_phase);
+      },
+      py::arg("A"), py::arg("b"), py::arg("c"), py::arg("ctrl"),
+      py::arg("allow_nonminimum_phase") = false);
 
   py::enum_<tmrac::StepStatus>(m, "StepStatus")
       .value("ok", tmrac::StepStatus::ok)
@@ -97,17 +179,8 @@ PYBIND11_MODULE(_core, m) {
                        double eps, int sign, const VectorXd& theta0, double theta_c0,
                        const VectorXd& xr0) {
              tmrac::StateFeedbackParameters p;
-             p.dt = dt;
-             p.tube = tube.has_value();
-             if (tube) p.band = {tube->first, tube->second};
+             fill_adaptation(p, dt, tube, gamma_i, gamma_p, gamma_c, eps, sign, theta0, theta_c0);
              p.Q = Q;
-             p.gamma_i = gamma_i;
-             p.gamma_p = gamma_p;
-             p.gamma_c = gamma_c;
-             p.eps = eps;
-             p.sign = sign;
-             p.theta0 = theta0;
-             p.theta_c0 = theta_c0;
              p.xr0 = xr0;
              return SF(tmrac::ReferenceModel(A_r, b_r), p);
            }),
@@ -154,6 +227,61 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("xr_state", [](const SF& c) { return VectorXd(c.xr_state()); })
       .def_property_readonly("theta_i_state", [](const SF& c) { return VectorXd(c.theta_i_state()); })
       .def_property_readonly("theta_c_state", &SF::theta_c_state);
+
+  py::class_<OF>(m, "OutputFeedbackTMRAC")
+      .def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const VectorXd& c_r,
+                       Eigen::Index order, const VectorXd& lam, double dt,
+                       std::optional<std::pair<double, double>> tube, const MatrixXd& gamma_i,
+                       const MatrixXd& gamma_p, double gamma_c, double eps, int sign,
+                       const VectorXd& theta0, double theta_c0, const VectorXd& xr0) {
+             tmrac::OutputFeedbackParameters p;
+             fill_adaptation(p, dt, tube, gamma_i, gamma_p, gamma_c, eps, sign, theta0, theta_c0);
+             p.lambda = lam;
+             p.xr0 = xr0;
+             return OF(tmrac::ReferenceModel(A_r, b_r, c_r), order, p);
+           }),
+           py::arg("A_r"), py::arg("b_r"), py::arg("c_r"), py::arg("order"), py::arg("lam"),
+           py::arg("dt"), py::arg("tube"), py::arg("gamma_i"), py::arg("gamma_p"),
+           py::arg("gamma_c"), py::arg("eps"), py::arg("sign"), py::arg("theta0"),
+           py::arg("theta_c0"), py::arg("xr0"))
+      .def("step", &OF::step, py::arg("y"), py::arg("r"))
+      .def("reset", &OF::reset)
+      .def("_set_band", &OF::set_band, py::arg("lower"), py::arg("upper"))
+      .def_property_readonly("order", &OF::order)
+      .def_property_readonly("dt", &OF::dt)
+      .def_property_readonly("tube_enabled", &OF::tube_enabled)
+      .def_property_readonly("_band",
+                             [](const OF& c) { return py::make_tuple(c.band().lower, c.band().upper); })
+      .def_property_readonly("sign", &OF::sign)
+      .def_property_readonly("eps", &OF::eps)
+      .def_property_readonly("lam", &OF::lambda)
+      .def_property_readonly("A_r", [](const OF& c) { return c.reference().A; })
+      .def_property_readonly("b_r", [](const OF& c) { return c.reference().b; })
+      .def_property_readonly("c_r", [](const OF& c) { return c.reference().c; })
+      .def_property_readonly("Phi_r", [](const OF& c) { return MatrixXd(c.reference_discrete().Phi()); })
+      .def_property_readonly("Gamma_r", [](const OF& c) { return VectorXd(c.reference_discrete().Gamma()); })
+      .def_property_readonly("Phi_f", [](const OF& c) { return MatrixXd(c.filter_discrete().Phi()); })
+      .def_property_readonly("Gamma_f", [](const OF& c) { return VectorXd(c.filter_discrete().Gamma()); })
+      .def_property_readonly("status", &OF::status)
+      .def_property_readonly("e", &OF::e)
+      .def_property_readonly("yr", &OF::yr)
+      .def_property_readonly("omega", [](const OF& c) { return VectorXd(c.omega()); })
+      .def_property_readonly("eta", [](const OF& c) { return VectorXd(c.eta()); })
+      .def_property_readonly("theta", [](const OF& c) { return VectorXd(c.theta()); })
+      .def_property_readonly("theta_c", &OF::theta_c)
+      .def_property_readonly("v", &OF::v)
+      .def_property_readonly("ua", &OF::ua)
+      .def_property_readonly("uc", &OF::uc)
+      .def_property_readonly("u", &OF::u)
+      .def_property_readonly("xr_state", [](const OF& c) { return VectorXd(c.xr_state()); })
+      .def_property_readonly("x1_state", [](const OF& c) { return VectorXd(c.x1_state()); })
+      .def_property_readonly("x2_state", [](const OF& c) { return VectorXd(c.x2_state()); })
+      .def_property_readonly("theta_i_state", [](const OF& c) { return VectorXd(c.theta_i_state()); })
+      .def_property_readonly("theta_c_state", &OF::theta_c_state);
+
+  m.def("simulate_output_feedback", &simulate_output_feedback, py::arg("ctrl"), py::arg("A"),
+        py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
+        py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"));
 
   m.def("simulate_state_feedback", &simulate_state_feedback, py::arg("ctrl"), py::arg("A"),
         py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"), py::arg("upper"),

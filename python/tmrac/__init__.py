@@ -6,13 +6,15 @@ a thin numpy layer over them.
 
 from ._core import InvalidParameterError, SimulationError, StepStatus, solve_lyapunov, zoh
 from ._version import __version__
-from .controllers import StateFeedbackTMRAC
+from .controllers import OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant, ReferenceModel
-from .simulation import SimulationResult, simulate
+from .simulation import OutputFeedbackResult, SimulationResult, simulate
 
 __all__ = [
     "InvalidParameterError",
     "LinearPlant",
+    "OutputFeedbackResult",
+    "OutputFeedbackTMRAC",
     "ReferenceModel",
     "SimulationError",
     "SimulationResult",

@@ -26,12 +26,34 @@ def _sign(sign):
     return int(sign)
 
 
-class StateFeedbackTMRAC(_core.StateFeedbackTMRAC):
+class _Tube:
+    """The band property and the status shortcut, shared by the controllers."""
+
+    @property
+    def tube(self):
+        """The band ``(lower, upper)``, or ``None`` for classical MRAC. Settable between steps."""
+        return self._band if self.tube_enabled else None
+
+    @tube.setter
+    def tube(self, band):
+        if not self.tube_enabled:
+            raise InvalidParameterError("tube: this controller is classical MRAC (built with tube=None)")
+        lower, upper = _tube(band)
+        if not self._set_band(lower, upper):
+            raise InvalidParameterError(f"tube: need finite lower <= upper, got ({lower}, {upper})")
+
+    @property
+    def ok(self) -> bool:
+        """Whether the last step used its sample."""
+        return self.status == StepStatus.ok
+
+
+class StateFeedbackTMRAC(_Tube, _core.StateFeedbackTMRAC):
     r"""State-feedback Tube MRAC (Section 3, Theorem 1), stepped at a fixed ``dt``.
 
     Per step (SPEC §5): :math:`e = x - x_r`, :math:`S = e^T P b_r`,
     :math:`\omega = [x; r]`, :math:`\eta = S\omega`,
-    :math:`\theta = \theta_I - \Gamma_p \eta`, :math:`v = \theta^T\omega`,
+    :math:`\theta = \theta_I - s\Gamma_p \eta`, :math:`v = \theta^T\omega`,
     :math:`u_c = \mathrm{clamp}(-v/(1+\theta_c), u_c^-, u_c^+)`,
     :math:`u_a = v + \theta_c u_c`, :math:`u = u_a + u_c`; then
     :math:`x_r` advances by exact ZOH with input :math:`r + u_c`,
@@ -108,24 +130,74 @@ class StateFeedbackTMRAC(_core.StateFeedbackTMRAC):
         )
         self.reference = reference
 
-    @property
-    def tube(self):
-        """The band ``(lower, upper)``, or ``None`` for classical MRAC. Settable between steps."""
-        return self._band if self.tube_enabled else None
-
-    @tube.setter
-    def tube(self, band):
-        if not self.tube_enabled:
-            raise InvalidParameterError("tube: this controller is classical MRAC (built with tube=None)")
-        lower, upper = _tube(band)
-        if not self._set_band(lower, upper):
-            raise InvalidParameterError(f"tube: need finite lower <= upper, got ({lower}, {upper})")
-
-    @property
-    def ok(self) -> bool:
-        """Whether the last step used its sample."""
-        return self.status == StepStatus.ok
-
     def __repr__(self):
         return (f"StateFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
                 f"sign={self.sign}, eps={self.eps})")
+
+
+class OutputFeedbackTMRAC(_Tube, _core.OutputFeedbackTMRAC):
+    r"""Output-feedback Tube MRAC (Section 4, Theorem 2) for plants
+    :math:`y = k_p N(s)/D(s)\,u`, ``D`` of degree ``order``, relative degree one, minimum phase.
+
+    Filters :math:`x_1 = H_f(s)[u]`, :math:`x_2 = H_f(s)[y]`,
+    :math:`H_f = [s^{n-2}, \dots, 1]^T/\lambda(s)`; regressor
+    :math:`\omega = [y, x_1, x_2, r] \in R^{2n}`; :math:`e = y - y_r`, :math:`\eta = e\omega`;
+    then the same PI law, projection and tube argmin as :class:`StateFeedbackTMRAC`, with ``e``
+    in place of ``S``. Per step (SPEC §5) the reference model and the filters (inputs ``u_k``
+    and ``y_k``) advance by exact ZOH.
+
+    Parameters
+    ----------
+    reference : ReferenceModel
+        :math:`W_r(s) = c_r^T(sI - A_r)^{-1}b_r`, must be strictly positive real of relative
+        degree one (e.g. ``ReferenceModel.from_transfer_function([1], [1, 1])``).
+    order : int
+        ``n``, the degree of the plant's denominator.
+    lam : array_like, shape (n,)
+        :math:`\lambda(s)`, monic Hurwitz of degree ``n - 1`` (highest power first);
+        ``None`` or ``[1]`` for ``n = 1`` (no filters).
+    dt, tube, gamma_i, gamma_p, gamma_c, eps, theta0, theta_c0, xr0
+        As for :class:`StateFeedbackTMRAC`, with matrices of size ``2n``.
+    sign : {+1, -1}
+        :math:`s = \mathrm{sign}(k_p / k_r)`.
+
+    Notes
+    -----
+    After :meth:`step`, ``e, yr, omega, eta, theta, theta_c, v, ua, uc, u`` hold that step's
+    values; ``xr_state, x1_state, x2_state, theta_i_state, theta_c_state`` the state
+    carried to the next step.
+    """
+
+    def __init__(self, reference, order, lam, dt, tube, gamma_i, gamma_p=0.0, gamma_c=1.0,
+                 eps=0.5, theta0=None, theta_c0=0.0, sign=1, xr0=None):
+        if not isinstance(reference, ReferenceModel):
+            raise InvalidParameterError(
+                f"reference: expected a tmrac.ReferenceModel, got {type(reference).__name__}"
+            )
+        if reference.c is None:
+            raise InvalidParameterError("reference: output feedback needs a reference model "
+                                        "with an output c (see ReferenceModel.from_transfer_function)")
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
+            raise InvalidParameterError(f"order: must be an integer >= 1, got {order!r}")
+        n = int(order)
+        lam = np.zeros(0) if lam is None else np.atleast_1d(_arrays.vector("lam", lam))
+        m = 2 * n
+        empty = np.zeros(0)
+        super().__init__(
+            A_r=reference.A, b_r=reference.b, c_r=reference.c, order=n, lam=lam,
+            dt=_arrays.scalar("dt", dt),
+            tube=_tube(tube),
+            gamma_i=_arrays.gain("gamma_i", gamma_i, m),
+            gamma_p=_arrays.gain("gamma_p", gamma_p, m),
+            gamma_c=_arrays.scalar("gamma_c", gamma_c),
+            eps=_arrays.scalar("eps", eps),
+            sign=_sign(sign),
+            theta0=empty if theta0 is None else _arrays.vector("theta0", theta0, m),
+            theta_c0=_arrays.scalar("theta_c0", theta_c0),
+            xr0=empty if xr0 is None else _arrays.vector("xr0", xr0, reference.order),
+        )
+        self.reference = reference
+
+    def __repr__(self):
+        return (f"OutputFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
+                f"lam={self.lam.tolist()}, sign={self.sign}, eps={self.eps})")

@@ -7,36 +7,64 @@ import numpy as np
 from . import _arrays, _core
 
 
+def _tf(num, den):
+    num = np.atleast_1d(_arrays.vector("num", num))
+    den = np.atleast_1d(_arrays.vector("den", den))
+    return num, den
+
+
 class ReferenceModel:
-    r"""Reference model :math:`\dot x_r = A_r x_r + b_r u_r` with :math:`A_r` Hurwitz (2).
+    r"""Reference model :math:`\dot x_r = A_r x_r + b_r u_r`, :math:`y_r = c_r^T x_r`, :math:`A_r` Hurwitz.
 
     Parameters
     ----------
-    A : array_like, shape (n, n)
+    A : array_like, shape (m, m)
         State matrix :math:`A_r`; must be Hurwitz.
-    b : array_like, shape (n,)
+    b : array_like, shape (m,)
         Input vector :math:`b_r`.
+    c : array_like, shape (m,), optional
+        Output vector :math:`c_r`, needed for output feedback (21); state feedback uses
+        the whole state.
     """
 
-    def __init__(self, A, b):
+    def __init__(self, A, b, c=None):
         A = _arrays.matrix("A_r", A)
         b = _arrays.vector("b_r", b)
-        _core.check_reference_model(A, b)
-        self.A = A
-        self.b = b
-        self.A.flags.writeable = False
-        self.b.flags.writeable = False
+        c = np.zeros(0) if c is None else _arrays.vector("c_r", c)
+        _core.check_reference_model(A, b, c)
+        self.A, self.b = A, b
+        self.c = c if c.size else None
+        for arr in (self.A, self.b, self.c):
+            if arr is not None:
+                arr.flags.writeable = False
+
+    @classmethod
+    def from_transfer_function(cls, num, den):
+        """:math:`W_r(s) = num(s)/den(s)` (coefficients, highest power first), strictly proper.
+
+        Realised in controllable canonical form; ``W_r = 1/(s+1)`` is
+        ``from_transfer_function([1], [1, 1])``.
+        """
+        A, b, c = _core.realize(*_tf(num, den))
+        return cls(A, b, c)
+
+    def transfer_function(self):
+        """``(num, den)`` of :math:`c_r^T (sI - A_r)^{-1} b_r`, den monic."""
+        if self.c is None:
+            raise _core.InvalidParameterError("c_r: this reference model has no output")
+        return _core.transfer_function(self.A, self.b, self.c)
 
     @property
     def order(self) -> int:
         return self.A.shape[0]
 
     def __repr__(self):
-        return f"ReferenceModel(A={self.A.tolist()}, b={self.b.tolist()})"
+        c = "" if self.c is None else f", c={self.c.tolist()}"
+        return f"ReferenceModel(A={self.A.tolist()}, b={self.b.tolist()}{c})"
 
 
 class LinearPlant:
-    r"""Simulated plant :math:`\dot x = A x + b (u + d)`, advanced by exact ZOH.
+    r"""Simulated plant :math:`\dot x = A x + b (u + d)`, :math:`y = c^T x`, advanced by exact ZOH.
 
     Parameters
     ----------
@@ -44,23 +72,40 @@ class LinearPlant:
     b : array_like, shape (n,)
     x0 : array_like, shape (n,), optional
         Initial state; zero by default.
+    c : array_like, shape (n,), optional
+        Output vector, needed for output feedback.
     """
 
-    def __init__(self, A, b, x0=None):
+    def __init__(self, A, b, x0=None, c=None):
         A = _arrays.matrix("A", A)
         n = A.shape[0]
         if A.shape != (n, n) or n == 0:
             raise _core.InvalidParameterError(f"A: expected a square matrix, got {A.shape}")
         b = _arrays.vector("b", b, n)
         x0 = np.zeros(n) if x0 is None else _arrays.vector("x0", x0, n)
-        for name, arr in (("A", A), ("b", b), ("x0", x0)):
-            if not np.all(np.isfinite(arr)):
+        c = None if c is None else _arrays.vector("c", c, n)
+        for name, arr in (("A", A), ("b", b), ("x0", x0), ("c", c)):
+            if arr is not None and not np.all(np.isfinite(arr)):
                 raise _core.InvalidParameterError(f"{name}: has non-finite entries")
-        self.A, self.b, self.x0 = A, b, x0
+        self.A, self.b, self.x0, self.c = A, b, x0, c
+
+    @classmethod
+    def from_transfer_function(cls, num, den, x0=None):
+        """Plant :math:`y = num(s)/den(s)\,(u + d)`, strictly proper, realised in controllable
+        canonical form (state ``x0``, default zero)."""
+        A, b, c = _core.realize(*_tf(num, den))
+        return cls(A, b, x0=x0, c=c)
+
+    def transfer_function(self):
+        """``(num, den)`` of :math:`c^T (sI - A)^{-1} b`, den monic."""
+        if self.c is None:
+            raise _core.InvalidParameterError("c: this plant has no output")
+        return _core.transfer_function(self.A, self.b, self.c)
 
     @property
     def order(self) -> int:
         return self.A.shape[0]
 
     def __repr__(self):
-        return f"LinearPlant(A={self.A.tolist()}, b={self.b.tolist()}, x0={self.x0.tolist()})"
+        c = "" if self.c is None else f", c={self.c.tolist()}"
+        return f"LinearPlant(A={self.A.tolist()}, b={self.b.tolist()}, x0={self.x0.tolist()}{c})"

@@ -14,27 +14,35 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+def _outputs(res, component):
+    """(y, y_r, y_r^-, y_r^+) of a state-feedback (one state component) or output-feedback run."""
+    if hasattr(res, "yr"):
+        return res.y, res.yr, res.yr_lower, res.yr_upper
+    return (res.x[:, component], res.xr[:, component], res.xr_lower[:, component],
+            res.xr_upper[:, component])
+
+
 def tube_comparison(tube, classical=None, component=0, title=None):
     """Upper: output, reference and the shaded tube; lower: ``|u|`` tube vs classical.
 
     Parameters
     ----------
-    tube : SimulationResult
+    tube : SimulationResult or OutputFeedbackResult
         The run with the tube on.
-    classical : SimulationResult, optional
+    classical : SimulationResult or OutputFeedbackResult, optional
         The classical MRAC run to compare ``|u|`` with.
     component : int
-        Which state to draw in the upper plot (the output for Example 1).
+        State feedback: which state to draw in the upper plot (the output for Example 1).
     """
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
     t = tube.t
-    lo, hi = tube.xr_lower[:, component], tube.xr_upper[:, component]
+    y, yr, lo, hi = _outputs(tube, component)
     top.fill_between(t, np.minimum(lo, hi), np.maximum(lo, hi), color="0.85",
                      label="tube $[y_r^-, y_r^+]$")
     top.plot(t, lo, color="0.5", lw=0.8, label="$y_r^-$")
     top.plot(t, hi, color="0.3", lw=0.8, label="$y_r^+$")
-    top.plot(t, tube.xr[:, component], "r--", lw=1.2, label="$y_r$")
-    top.plot(t, tube.x[:, component], "b", lw=1.2, label="$y$")
+    top.plot(t, yr, "r--", lw=1.2, label="$y_r$")
+    top.plot(t, y, "b", lw=1.2, label="$y$")
     top.set_ylabel("output")
     top.legend(loc="best", fontsize=8)
     top.grid(True, alpha=0.3)
@@ -55,7 +63,11 @@ def regressor_and_gains(res, title=None):
     """Fig. 4: the regressor ``ω(t)`` and the gains ``θ(t)`` (and ``θ_c``)."""
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
     m = res.omega.shape[1]
-    names = [f"x_{i + 1}" for i in range(m - 1)] if m > 2 else ["y"]
+    if hasattr(res, "yr"):  # output feedback: [y, x1, x2, r]
+        n = m // 2
+        names = ["y"] + [f"1,{i + 1}" for i in range(n - 1)] + [f"2,{i + 1}" for i in range(n - 1)]
+    else:
+        names = [f"x_{i + 1}" for i in range(m - 1)] if m > 2 else ["y"]
     names.append("r")
     for i in range(m):
         top.plot(res.t, res.omega[:, i], lw=1.2, label=f"$\\omega_{{{names[i]}}}$")

@@ -8,7 +8,7 @@ import numpy as np
 
 from . import _arrays, _core
 from ._core import InvalidParameterError
-from .controllers import StateFeedbackTMRAC
+from .controllers import OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant
 
 
@@ -71,6 +71,57 @@ class SimulationResult:
         }
 
 
+@dataclass(frozen=True)
+class OutputFeedbackResult:
+    """One output-feedback run. Row ``k`` holds the values at ``t[k] = k*dt``, before step k's update.
+
+    Attributes
+    ----------
+    t, r, d : (N,) time [s], reference input, input disturbance
+    y, yr, e : (N,) plant output, reference output, tracking error ``y - yr``
+    yr_lower, yr_upper : (N,) tube edges: the reference model driven from the same start by
+        ``r + uc_lower`` and ``r + uc_upper`` (SPEC §8); equal to ``yr`` for classical MRAC
+    u, ua, uc : (N,) control, adaptive part, goal correction
+    omega, theta : (N, 2n) regressor ``[y, x1, x2, r]`` and gains
+    theta_c : (N,) correction gain
+    x : (N, n) plant state (of the simulated realisation)
+    uc_lower, uc_upper : (N,) the band used at each step (zeros for classical MRAC)
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    d: np.ndarray
+    y: np.ndarray
+    yr: np.ndarray
+    e: np.ndarray
+    yr_lower: np.ndarray
+    yr_upper: np.ndarray
+    u: np.ndarray
+    ua: np.ndarray
+    uc: np.ndarray
+    omega: np.ndarray
+    theta: np.ndarray
+    theta_c: np.ndarray
+    x: np.ndarray
+    uc_lower: np.ndarray
+    uc_upper: np.ndarray
+    dt: float
+    tube: bool
+    meta: dict = field(default_factory=dict)
+
+    n_steps = SimulationResult.n_steps
+    effort = SimulationResult.effort
+
+    def summary(self) -> dict:
+        """Peak |u|, ∫u² over the first second and the whole run, final |e|."""
+        return {
+            "peak_abs_u": float(np.max(np.abs(self.u))),
+            "effort_1s": self.effort(min(1.0, self.t[-1] + self.dt)),
+            "effort_total": self.effort(),
+            "final_abs_e": float(abs(self.e[-1])),
+        }
+
+
 def _steps(t_final, dt):
     t_final = _arrays.scalar("t_final", t_final)
     if not np.isfinite(t_final) or t_final <= 0:
@@ -81,7 +132,7 @@ def _steps(t_final, dt):
     return n
 
 
-def simulate(plant, ctrl, r, t_final, d=0.0, tube=None) -> SimulationResult:
+def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=False):
     """Run plant and controller in closed loop for ``N = round(t_final / dt)`` steps.
 
     Both start from their initial states (the controller is reset first); the
@@ -91,7 +142,10 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None) -> SimulationResult:
     Parameters
     ----------
     plant : LinearPlant
-    ctrl : StateFeedbackTMRAC
+        For output feedback it needs an output ``c`` (``LinearPlant.from_transfer_function``),
+        relative degree one, a minimum-phase numerator, and ``sign(k_p/k_r)`` equal to the
+        controller's ``sign``.
+    ctrl : StateFeedbackTMRAC or OutputFeedbackTMRAC
     r : float, array_like of shape (N,), or callable ``t -> float``
         Reference input sampled at ``t_k = k * dt``.
     t_final : float
@@ -100,10 +154,13 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None) -> SimulationResult:
         Input disturbance; default 0.
     tube : None or (lower, upper) with each a float, array (N,) or callable
         Per-step band; default the controller's own. Only for tube controllers.
+    allow_nonminimum_phase : bool
+        Output feedback only: run a plant with zeros in the closed right half-plane
+        (outside Theorem 2, for experiments).
 
     Returns
     -------
-    SimulationResult
+    SimulationResult or OutputFeedbackResult
 
     Raises
     ------
@@ -114,9 +171,10 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None) -> SimulationResult:
     """
     if not isinstance(plant, LinearPlant):
         raise InvalidParameterError(f"plant: expected a tmrac.LinearPlant, got {type(plant).__name__}")
-    if not isinstance(ctrl, StateFeedbackTMRAC):
+    if not isinstance(ctrl, (StateFeedbackTMRAC, OutputFeedbackTMRAC)):
         raise InvalidParameterError(
-            f"ctrl: expected a tmrac.StateFeedbackTMRAC, got {type(ctrl).__name__}"
+            "ctrl: expected a tmrac.StateFeedbackTMRAC or tmrac.OutputFeedbackTMRAC, "
+            f"got {type(ctrl).__name__}"
         )
     if plant.order != ctrl.order:
         raise InvalidParameterError(
@@ -138,14 +196,25 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None) -> SimulationResult:
         if np.any(lo > hi):
             k = int(np.flatnonzero(lo > hi)[0])
             raise InvalidParameterError(f"tube: lower > upper at step {k}")
-    elif ctrl.tube_enabled:
-        lo, hi = np.full(n_steps, ctrl.tube[0]), np.full(n_steps, ctrl.tube[1])
+        band = (lo, hi)
     else:
-        lo = hi = np.zeros(n_steps)
-    banded = tube is not None
-    out = _core.simulate_state_feedback(
-        ctrl, plant.A, plant.b, plant.x0, r_arr,
-        lo if banded else empty, hi if banded else empty, d_arr,
-    )
-    return SimulationResult(t=t, r=r_arr, d=d_arr, uc_lower=lo, uc_upper=hi, dt=ctrl.dt,
-                            tube=ctrl.tube_enabled, **out)
+        band = (empty, empty)
+        if ctrl.tube_enabled:
+            lo, hi = np.full(n_steps, ctrl.tube[0]), np.full(n_steps, ctrl.tube[1])
+        else:
+            lo = hi = np.zeros(n_steps)
+    common = dict(t=t, r=r_arr, d=d_arr, uc_lower=lo, uc_upper=hi, dt=ctrl.dt,
+                  tube=ctrl.tube_enabled)
+    if isinstance(ctrl, OutputFeedbackTMRAC):
+        if plant.c is None:
+            raise InvalidParameterError(
+                "plant: output feedback needs a plant with an output c "
+                "(see LinearPlant.from_transfer_function)"
+            )
+        out = _core.simulate_output_feedback(ctrl, plant.A, plant.b, plant.c, plant.x0, r_arr,
+                                             *band, d_arr, bool(allow_nonminimum_phase))
+        return OutputFeedbackResult(**common, **out)
+    if allow_nonminimum_phase:
+        raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
+    out = _core.simulate_state_feedback(ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr)
+    return SimulationResult(**common, **out)

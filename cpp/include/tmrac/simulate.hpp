@@ -8,6 +8,7 @@
 #include <string>
 
 #include "tmrac/errors.hpp"
+#include "tmrac/output_feedback.hpp"
 #include "tmrac/plant.hpp"
 #include "tmrac/state_feedback.hpp"
 
@@ -39,6 +40,38 @@ struct StateFeedbackRecord {
 //! the controller's band); d: per-step input disturbance (empty: none).
 //! Throws InvalidParameter for bad inputs before the loop, SimulationError
 //! if the loop stops producing finite values.
+namespace detail {
+
+//! Checks the per-step inputs of a run; true when a per-step band is given.
+inline bool check_run_inputs(bool tube_enabled, const Eigen::Ref<const Eigen::VectorXd>& r,
+                             const Eigen::Ref<const Eigen::VectorXd>& lower,
+                             const Eigen::Ref<const Eigen::VectorXd>& upper,
+                             const Eigen::Ref<const Eigen::VectorXd>& d) {
+  const Eigen::Index steps = r.size();
+  check::finite(r, "r");
+  const bool banded = lower.size() != 0 || upper.size() != 0;
+  if (banded) {
+    if (!tube_enabled) {
+      throw InvalidParameter("tube", "a per-step band was given to a classical controller");
+    }
+    check::shape(lower, steps, 1, "tube lower");
+    check::shape(upper, steps, 1, "tube upper");
+    for (Eigen::Index k = 0; k < steps; ++k) check::band(lower(k), upper(k), "tube");
+  }
+  if (d.size() != 0) {
+    check::shape(d, steps, 1, "d");
+    check::finite(d, "d");
+  }
+  return banded;
+}
+
+template <class Record>
+void check_record(const Record& m, Eigen::Index rows, Eigen::Index cols, const char* name) {
+  check::shape(m, rows, cols, name);
+}
+
+}  // namespace detail
+
 template <int N>
 void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
               const Eigen::Ref<const Eigen::VectorXd>& r,
@@ -51,29 +84,15 @@ void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
     throw InvalidParameter("plant", "has order " + std::to_string(plant.order()) +
                                         " but the controller has order " + std::to_string(n));
   }
-  check::finite(r, "r");
-  const bool banded = lower.size() != 0 || upper.size() != 0;
-  if (banded) {
-    if (!ctrl.tube_enabled()) {
-      throw InvalidParameter("tube", "a per-step band was given to a classical controller");
-    }
-    check::shape(lower, steps, 1, "tube lower");
-    check::shape(upper, steps, 1, "tube upper");
-    for (Eigen::Index k = 0; k < steps; ++k) check::band(lower(k), upper(k), "tube");
-  }
-  if (d.size() != 0) {
-    check::shape(d, steps, 1, "d");
-    check::finite(d, "d");
-  }
-  auto rows = [&](const Eigen::Map<RowMatrix>& m, Eigen::Index cols, const char* name) {
-    check::shape(m, steps, cols, name);
+  const bool banded = detail::check_run_inputs(ctrl.tube_enabled(), r, lower, upper, d);
+  auto rows = [&](const auto& m, Eigen::Index cols, const char* name) {
+    detail::check_record(m, steps, cols, name);
   };
   rows(out.x, n, "x"), rows(out.xr, n, "xr"), rows(out.e, n, "e");
   rows(out.xr_lower, n, "xr_lower"), rows(out.xr_upper, n, "xr_upper");
   rows(out.omega, n + 1, "omega"), rows(out.theta, n + 1, "theta");
-  for (const auto* v : {&out.u, &out.ua, &out.uc, &out.S, &out.theta_c}) {
-    check::shape(*v, steps, 1, "record");
-  }
+  rows(out.u, 1, "u"), rows(out.ua, 1, "ua"), rows(out.uc, 1, "uc"), rows(out.S, 1, "S");
+  rows(out.theta_c, 1, "theta_c");
 
   const Band band = ctrl.band();
   plant.reset();
@@ -99,6 +118,76 @@ void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
     out.ua(k) = ctrl.ua();
     out.uc(k) = ctrl.uc();
     out.S(k) = ctrl.S();
+    out.theta_c(k) = ctrl.theta_c();
+    const Band& b = ctrl.band();
+    edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
+    edge_hi.advance(ctrl.tube_enabled() ? r(k) + b.upper : r(k));
+    plant.advance(u, d.size() != 0 ? d(k) : 0.0);
+  }
+  ctrl.set_band(band.lower, band.upper);
+}
+
+//! Row k holds the values at t_k = k h, before the update of step k.
+//! x is steps x n (plant state); omega, theta steps x 2n; the rest one entry per step.
+struct OutputFeedbackRecord {
+  Eigen::Map<RowMatrix> x, omega, theta;
+  Eigen::Map<Eigen::VectorXd> y, yr, e, yr_lower, yr_upper, u, ua, uc, theta_c;
+};
+
+//! As simulate() for state feedback; the plant must have an output c and
+//! pass check_output_plant() (relative degree one, minimum phase unless
+//! allow_nonminimum_phase, high-frequency gain of the controller's sign).
+template <int N, int NR>
+void simulate(LinearPlant<N>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
+              const Eigen::Ref<const Eigen::VectorXd>& r,
+              const Eigen::Ref<const Eigen::VectorXd>& lower,
+              const Eigen::Ref<const Eigen::VectorXd>& upper,
+              const Eigen::Ref<const Eigen::VectorXd>& d, OutputFeedbackRecord& out,
+              bool allow_nonminimum_phase = false) {
+  const Eigen::Index steps = r.size();
+  const Eigen::Index n = ctrl.order();
+  if (!plant.has_output()) throw InvalidParameter("plant", "output feedback needs the plant's output c");
+  if (plant.order() != n) {
+    throw InvalidParameter("plant", "has order " + std::to_string(plant.order()) +
+                                        " but the controller has order " + std::to_string(n));
+  }
+  const StateSpace ss{plant.A(), plant.b(), Eigen::VectorXd(plant.c())};
+  check_output_plant(ss, ctrl.reference(), ctrl.sign(), allow_nonminimum_phase);
+  const bool banded = detail::check_run_inputs(ctrl.tube_enabled(), r, lower, upper, d);
+  auto rows = [&](const auto& m, Eigen::Index cols, const char* name) {
+    detail::check_record(m, steps, cols, name);
+  };
+  rows(out.x, n, "x"), rows(out.omega, 2 * n, "omega"), rows(out.theta, 2 * n, "theta");
+  rows(out.y, 1, "y"), rows(out.yr, 1, "yr"), rows(out.e, 1, "e");
+  rows(out.yr_lower, 1, "yr_lower"), rows(out.yr_upper, 1, "yr_upper");
+  rows(out.u, 1, "u"), rows(out.ua, 1, "ua"), rows(out.uc, 1, "uc");
+  rows(out.theta_c, 1, "theta_c");
+
+  const Band band = ctrl.band();
+  plant.reset();
+  ctrl.reset();
+  ZohSystem<NR> edge_lo = ctrl.reference_discrete();
+  ZohSystem<NR> edge_hi = edge_lo;
+  const auto& c_r = ctrl.c_r();
+  for (Eigen::Index k = 0; k < steps; ++k) {
+    const double y = plant.output();
+    if (banded) ctrl.set_band(lower(k), upper(k));
+    const double u = ctrl.step(y, r(k));
+    if (ctrl.status() != StepStatus::ok) {
+      ctrl.set_band(band.lower, band.upper);
+      throw SimulationError(k, "the closed loop diverged (non-finite plant output or control)");
+    }
+    out.x.row(k) = plant.state().transpose();
+    out.omega.row(k) = ctrl.omega().transpose();
+    out.theta.row(k) = ctrl.theta().transpose();
+    out.y(k) = y;
+    out.yr(k) = ctrl.yr();
+    out.e(k) = ctrl.e();
+    out.yr_lower(k) = c_r.dot(edge_lo.state());
+    out.yr_upper(k) = c_r.dot(edge_hi.state());
+    out.u(k) = u;
+    out.ua(k) = ctrl.ua();
+    out.uc(k) = ctrl.uc();
     out.theta_c(k) = ctrl.theta_c();
     const Band& b = ctrl.band();
     edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));

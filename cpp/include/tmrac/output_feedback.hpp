@@ -1,0 +1,235 @@
+// Output-feedback Tube MRAC (Section 4, Theorem 2) for plants of relative
+// degree one, one fixed step at a time in the order of SPEC §5.
+#pragma once
+
+#include <Eigen/Dense>
+
+#include <cmath>
+#include <string>
+
+#include "tmrac/discretization.hpp"
+#include "tmrac/errors.hpp"
+#include "tmrac/reference_model.hpp"
+#include "tmrac/transfer_function.hpp"
+#include "tmrac/tube_adaptation.hpp"
+
+namespace tmrac {
+
+struct OutputFeedbackParameters : AdaptationParameters {
+  //! lambda(s), monic Hurwitz of degree n-1, highest power first; for n = 1 empty or {1}.
+  Eigen::VectorXd lambda;
+  Eigen::VectorXd xr0;  //!< initial reference state; empty: zero
+};
+
+//! The filter realisation of H_f(s) = [s^{n-2}, ..., s, 1]^T / lambda(s):
+//! x' = Lambda x + e_1 v with Lambda the companion matrix of lambda, so the
+//! state itself is H_f[v] in that order.
+inline StateSpace filter_realization(const Eigen::VectorXd& lambda) {
+  const Eigen::Index m = lambda.size() - 1;
+  StateSpace ss;
+  ss.A = Eigen::MatrixXd::Zero(m, m);
+  ss.A.row(0) = -lambda.tail(m).transpose();
+  if (m > 1) ss.A.bottomLeftCorner(m - 1, m - 1).setIdentity();
+  ss.b = Eigen::VectorXd::Zero(m);
+  ss.b(0) = 1.0;
+  return ss;
+}
+
+//! Throws unless W_r = c_r^T (sI - A_r)^{-1} b_r is of relative degree one and SPR.
+inline void check_output_reference(const ReferenceModel& reference) {
+  if (!reference.has_output()) {
+    throw InvalidParameter("c_r", "output feedback needs the reference model's output c_r");
+  }
+  Eigen::VectorXd num, den;
+  transfer_function(reference.A, reference.b, reference.c, num, den);
+  std::string why;
+  if (!strictly_positive_real(num, den, &why)) {
+    throw InvalidParameter("reference", "W_r(s) must be strictly positive real of relative "
+                                        "degree one: " + why);
+  }
+}
+
+//! Throws unless the plant c^T (sI - A)^{-1} b suits Theorem 2: relative
+//! degree one, minimum phase (unless allowed otherwise), and its
+//! high-frequency gain of sign s * sign(k_r).
+inline void check_output_plant(const StateSpace& plant, const ReferenceModel& reference, int sign,
+                               bool allow_nonminimum_phase) {
+  Eigen::VectorXd num, den;
+  transfer_function(plant.A, plant.b, plant.c, num, den);
+  if (num.size() == 1 && num(0) == 0.0) throw InvalidParameter("plant", "transfer function is zero");
+  const Eigen::Index rel = den.size() - num.size();
+  if (rel != 1) {
+    throw InvalidParameter("plant", "must have relative degree one, has " + std::to_string(rel));
+  }
+  if (!allow_nonminimum_phase && !poly::hurwitz(num)) {
+    throw InvalidParameter("plant", "is not minimum phase (a zero has Re >= 0); pass "
+                                    "allow_nonminimum_phase to run it anyway");
+  }
+  const double kp = plant.c.dot(plant.b);
+  const double kr = reference.c.dot(reference.b);
+  if ((kp / kr > 0.0 ? 1 : -1) != sign) {
+    throw InvalidParameter("sign", "is " + std::to_string(sign) + " but sign(k_p / k_r) of this "
+                                   "plant is " + std::to_string(-sign));
+  }
+}
+
+//! Plant order N and reference order NR fixed at compile time, or Eigen::Dynamic.
+//! The constructor validates and allocates (it throws InvalidParameter);
+//! step() neither allocates nor throws.
+template <int N = Eigen::Dynamic, int NR = Eigen::Dynamic>
+class OutputFeedbackTMRAC {
+ public:
+  static constexpr int NF = N == Eigen::Dynamic ? Eigen::Dynamic : N - 1;
+  static constexpr int M = N == Eigen::Dynamic ? Eigen::Dynamic : 2 * N;
+  using Regressor = Eigen::Matrix<double, M, 1>;
+  using FilterState = Eigen::Matrix<double, NF, 1>;
+  using ReferenceState = Eigen::Matrix<double, NR, 1>;
+  using Parameters = OutputFeedbackParameters;
+
+  //! order: n, the degree of the plant's denominator D(s).
+  OutputFeedbackTMRAC(const ReferenceModel& reference, Eigen::Index order, const Parameters& p)
+      : n_(checked_order(order)),
+        reference_(reference),
+        ref_(reference.A, reference.b, p.dt),
+        core_(2 * n_, p),
+        dt_(p.dt) {
+    check::order<NR>(reference.order(), "A_r");
+    check_output_reference(reference);
+    c_r_ = reference.c;
+    lambda_ = checked_lambda(p.lambda, n_);
+    if (n_ > 1) {
+      const StateSpace f = filter_realization(lambda_);
+      filter_u_ = ZohSystem<NF>(f.A, f.b, p.dt);
+      filter_y_ = filter_u_;
+    }
+    if (p.xr0.size() != 0) {
+      check::shape(p.xr0, reference.order(), 1, "xr0");
+      check::finite(p.xr0, "xr0");
+      xr0_ = p.xr0;
+    } else {
+      xr0_ = ReferenceState::Zero(reference.order());
+    }
+    omega_ = Regressor::Zero(2 * n_);
+    reset();
+  }
+
+  //! One controller step at t_k: reads y_k and r_k, returns u_k (held until
+  //! the next step) and advances the reference model, the filters, theta_I
+  //! and theta_c. A bad sample returns the last good u and changes no state.
+  double step(double y, double r) noexcept {
+    if (!std::isfinite(y) || !std::isfinite(r)) {
+      status_ = StepStatus::invalid_input;
+      return u_;
+    }
+    yr_ = c_r_.dot(ref_.state());
+    e_ = y - yr_;
+    omega_(0) = y;
+    omega_.segment(1, n_ - 1) = filter_u_.state();
+    omega_.segment(n_, n_ - 1) = filter_y_.state();
+    omega_(2 * n_ - 1) = r;
+    const double u = core_.compute(omega_, e_);
+    if (!std::isfinite(u)) {
+      status_ = StepStatus::invalid_output;
+      return u_;
+    }
+    u_ = u;
+    ref_.advance(r + core_.uc());
+    if (n_ > 1) {
+      filter_u_.advance(u);
+      filter_y_.advance(y);
+    }
+    core_.advance();
+    status_ = StepStatus::ok;
+    return u_;
+  }
+
+  //! Back to the initial state given at construction (filters at zero).
+  void reset() noexcept {
+    ref_.set_state(xr0_);
+    if (n_ > 1) {
+      filter_u_.set_state(FilterState::Zero(n_ - 1));
+      filter_y_.set_state(FilterState::Zero(n_ - 1));
+    }
+    core_.reset();
+    omega_.setZero();
+    yr_ = c_r_.dot(xr0_);
+    e_ = u_ = 0.0;
+    status_ = StepStatus::ok;
+  }
+
+  bool set_band(double lower, double upper) noexcept { return core_.set_band(lower, upper); }
+
+  // Configuration.
+  Eigen::Index order() const noexcept { return n_; }
+  double dt() const noexcept { return dt_; }
+  bool tube_enabled() const noexcept { return core_.tube_enabled(); }
+  const Band& band() const noexcept { return core_.band(); }
+  int sign() const noexcept { return core_.sign(); }
+  double eps() const noexcept { return core_.eps(); }
+  const Eigen::VectorXd& lambda() const noexcept { return lambda_; }
+  const ReferenceModel& reference() const noexcept { return reference_; }
+  const ZohSystem<NR>& reference_discrete() const noexcept { return ref_; }
+  const ZohSystem<NF>& filter_discrete() const noexcept { return filter_u_; }
+  const ReferenceState& xr0() const noexcept { return xr0_; }
+  const ReferenceState& c_r() const noexcept { return c_r_; }
+
+  // Signals of the last step, all at its instant t_k.
+  StepStatus status() const noexcept { return status_; }
+  double e() const noexcept { return e_; }
+  double yr() const noexcept { return yr_; }
+  const Regressor& omega() const noexcept { return omega_; }
+  const Regressor& eta() const noexcept { return core_.eta(); }
+  const Regressor& theta() const noexcept { return core_.theta(); }
+  double theta_c() const noexcept { return core_.theta_c(); }
+  double v() const noexcept { return core_.v(); }
+  double ua() const noexcept { return core_.ua(); }
+  double uc() const noexcept { return core_.uc(); }
+  double u() const noexcept { return u_; }
+
+  // Internal state carried to the next step.
+  const ReferenceState& xr_state() const noexcept { return ref_.state(); }
+  const FilterState& x1_state() const noexcept { return filter_u_.state(); }
+  const FilterState& x2_state() const noexcept { return filter_y_.state(); }
+  const Regressor& theta_i_state() const noexcept { return core_.law().theta_i(); }
+  double theta_c_state() const noexcept { return core_.correction().value(); }
+
+ private:
+  static Eigen::Index checked_order(Eigen::Index order) {
+    if (order < 1) throw InvalidParameter("order", "must be >= 1, got " + std::to_string(order));
+    check::order<N>(order, "order");
+    return order;
+  }
+
+  static Eigen::VectorXd checked_lambda(const Eigen::VectorXd& lambda, Eigen::Index n) {
+    if (n == 1) {
+      if (lambda.size() == 0 || (lambda.size() == 1 && lambda(0) == 1.0)) {
+        return Eigen::VectorXd::Ones(1);
+      }
+      throw InvalidParameter("lam", "must be empty or [1] for a first-order plant (no filters)");
+    }
+    check::finite(lambda, "lam");
+    if (lambda.size() != n) {
+      throw InvalidParameter("lam", "must have degree n - 1 = " + std::to_string(n - 1) +
+                                        " (" + std::to_string(n) + " coefficients), got " +
+                                        std::to_string(lambda.size()) + " coefficients");
+    }
+    if (lambda(0) != 1.0) throw InvalidParameter("lam", "must be monic (leading coefficient 1)");
+    if (!poly::hurwitz(lambda)) throw InvalidParameter("lam", "must be Hurwitz");
+    return lambda;
+  }
+
+  Eigen::Index n_;
+  ReferenceModel reference_;
+  ZohSystem<NR> ref_;
+  TubeAdaptation<M> core_;
+  double dt_;
+  ZohSystem<NF> filter_u_, filter_y_;
+  Eigen::VectorXd lambda_;
+  ReferenceState c_r_, xr0_;
+
+  StepStatus status_ = StepStatus::ok;
+  Regressor omega_;
+  double yr_ = 0.0, e_ = 0.0, u_ = 0.0;
+};
+
+}  // namespace tmrac
