@@ -28,11 +28,21 @@ Eigen::Map<tmrac::RowMatrix> map(py::array_t<double>& a) {
 
 Eigen::Map<VectorXd> map_vec(py::array_t<double>& a) { return {a.mutable_data(), a.shape(0)}; }
 
+tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs) {
+  tmrac::SimulationOptions o;
+  o.record_every = record_every;
+  o.max_abs = max_abs;
+  tmrac::detail::check_options(o);
+  return o;
+}
+
 py::dict simulate_state_feedback(SF& ctrl, const MatrixXd& A, const VectorXd& b,
                                  const VectorXd& x0, const CRefV& r, const CRefV& lower,
-                                 const CRefV& upper, const CRefV& d) {
+                                 const CRefV& upper, const CRefV& d, Eigen::Index record_every,
+                                 double max_abs) {
   tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0);
-  const Eigen::Index steps = r.size(), n = ctrl.order();
+  const auto opt = options(record_every, max_abs);
+  const Eigen::Index steps = tmrac::recorded_rows(r.size(), opt), n = ctrl.order();
   py::dict out;
   auto mat = [&](const char* name, Eigen::Index cols) {
     auto a = rows(steps, cols);
@@ -52,7 +62,7 @@ py::dict simulate_state_feedback(SF& ctrl, const MatrixXd& A, const VectorXd& b,
                                  map_vec(ua), map_vec(uc), map_vec(S), map_vec(theta_c)};
   {
     py::gil_scoped_release release;
-    tmrac::simulate(plant, ctrl, r, lower, upper, d, rec);
+    tmrac::simulate(plant, ctrl, r, lower, upper, d, rec, opt);
   }
   return out;
 }
@@ -60,9 +70,11 @@ py::dict simulate_state_feedback(SF& ctrl, const MatrixXd& A, const VectorXd& b,
 py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b,
                                   const VectorXd& c, const VectorXd& x0, const CRefV& r,
                                   const CRefV& lower, const CRefV& upper, const CRefV& d,
-                                  bool allow_nonminimum_phase) {
+                                  bool allow_nonminimum_phase, Eigen::Index record_every,
+                                  double max_abs) {
   tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0, c);
-  const Eigen::Index steps = r.size(), n = ctrl.order();
+  const auto opt = options(record_every, max_abs);
+  const Eigen::Index steps = tmrac::recorded_rows(r.size(), opt), n = ctrl.order();
   py::dict out;
   auto mat = [&](const char* name, Eigen::Index cols) {
     auto a = rows(steps, cols);
@@ -82,9 +94,41 @@ py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b
                                   map_vec(u),   map_vec(ua), map_vec(uc), map_vec(theta_c)};
   {
     py::gil_scoped_release release;
-    tmrac::simulate(plant, ctrl, r, lower, upper, d, rec, allow_nonminimum_phase);
+    tmrac::simulate(plant, ctrl, r, lower, upper, d, rec, allow_nonminimum_phase, opt);
   }
   return out;
+}
+
+py::tuple get_state(const tmrac::ControllerState& s) {
+  return py::make_tuple(s.xr, s.theta_i, s.theta_c, s.x1, s.x2, s.u, s.band.lower, s.band.upper);
+}
+
+tmrac::ControllerState make_state(const VectorXd& xr, const VectorXd& theta_i, double theta_c,
+                                  const VectorXd& x1, const VectorXd& x2, double u, double lower,
+                                  double upper) {
+  tmrac::ControllerState s;
+  s.xr = xr;
+  s.theta_i = theta_i;
+  s.theta_c = theta_c;
+  s.x1 = x1;
+  s.x2 = x2;
+  s.u = u;
+  s.band = {lower, upper};
+  return s;
+}
+
+template <class Class>
+void bind_state(Class& cls) {
+  using C = typename Class::type;
+  cls.def("_get_state", [](const C& c) { return get_state(c.state()); })
+      .def(
+          "_set_state",
+          [](C& c, const VectorXd& xr, const VectorXd& theta_i, double theta_c, const VectorXd& x1,
+             const VectorXd& x2, double u, double lower, double upper) {
+            c.set_state(make_state(xr, theta_i, theta_c, x1, x2, u, lower, upper));
+          },
+          py::arg("xr"), py::arg("theta_i"), py::arg("theta_c"), py::arg("x1"), py::arg("x2"),
+          py::arg("u"), py::arg("lower"), py::arg("upper"));
 }
 
 template <class Params>
@@ -172,7 +216,9 @@ PYBIND11_MODULE(_core, m) {
       .value("invalid_input", tmrac::StepStatus::invalid_input)
       .value("invalid_output", tmrac::StepStatus::invalid_output);
 
-  py::class_<SF>(m, "StateFeedbackTMRAC")
+  py::class_<SF> sf(m, "StateFeedbackTMRAC");
+  bind_state(sf);
+  sf
       .def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, double dt,
                        std::optional<std::pair<double, double>> tube, const MatrixXd& Q,
                        const MatrixXd& gamma_i, const MatrixXd& gamma_p, double gamma_c,
@@ -228,7 +274,9 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("theta_i_state", [](const SF& c) { return VectorXd(c.theta_i_state()); })
       .def_property_readonly("theta_c_state", &SF::theta_c_state);
 
-  py::class_<OF>(m, "OutputFeedbackTMRAC")
+  py::class_<OF> of(m, "OutputFeedbackTMRAC");
+  bind_state(of);
+  of
       .def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const VectorXd& c_r,
                        Eigen::Index order, const VectorXd& lam, double dt,
                        std::optional<std::pair<double, double>> tube, const MatrixXd& gamma_i,
@@ -281,9 +329,10 @@ PYBIND11_MODULE(_core, m) {
 
   m.def("simulate_output_feedback", &simulate_output_feedback, py::arg("ctrl"), py::arg("A"),
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
-        py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"));
+        py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
+        py::arg("record_every"), py::arg("max_abs"));
 
   m.def("simulate_state_feedback", &simulate_state_feedback, py::arg("ctrl"), py::arg("A"),
         py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"), py::arg("upper"),
-        py::arg("d"));
+        py::arg("d"), py::arg("record_every"), py::arg("max_abs"));
 }

@@ -6,11 +6,12 @@ a thin numpy layer over them.
 
 from ._core import InvalidParameterError, SimulationError, StepStatus, solve_lyapunov, zoh
 from ._version import __version__
-from .controllers import OutputFeedbackTMRAC, StateFeedbackTMRAC
+from .controllers import BadSampleError, OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant, ReferenceModel
 from .simulation import OutputFeedbackResult, SimulationResult, simulate
 
 __all__ = [
+    "BadSampleError",
     "InvalidParameterError",
     "LinearPlant",
     "OutputFeedbackResult",

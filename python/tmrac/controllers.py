@@ -26,8 +26,101 @@ def _sign(sign):
     return int(sign)
 
 
-class _Tube:
-    """The band property and the status shortcut, shared by the controllers."""
+STATE_FORMAT = "tmrac.controller_state"
+STATE_VERSION = 1
+_STATE_KEYS = {"format", "version", "controller", "order", "xr", "theta_i", "theta_c", "x1",
+               "x2", "u", "tube"}
+
+
+class BadSampleError(ValueError):
+    """Raised by ``step`` of a ``strict=True`` controller for a sample it could not use."""
+
+
+def _rebuild(cls, config, state):
+    ctrl = cls(**config)
+    ctrl.set_state(state)
+    return ctrl
+
+
+class _Controller:
+    """Band property, status, strict mode, state persistence and pickling, shared by the controllers."""
+
+    def _finish_init(self, config, strict):
+        self._config = dict(config, strict=bool(strict))
+        if strict:
+            # An instance attribute, so non-strict controllers keep the direct C++ call.
+            core_step = super().step
+
+            def step(*args, **kwargs):
+                u = core_step(*args, **kwargs)
+                if self.status != StepStatus.ok:
+                    raise BadSampleError(
+                        f"step: sample rejected ({self.status.name}); state left untouched")
+                return u
+
+            step.__doc__ = core_step.__doc__
+            self.step = step
+
+    @property
+    def strict(self) -> bool:
+        """Whether ``step`` raises :class:`BadSampleError` instead of only setting ``status``."""
+        return self._config["strict"]
+
+    def get_state(self) -> dict:
+        """The adapted state as a plain dict of numpy arrays and floats (versioned).
+
+        ``set_state`` of a controller built with the same parameters continues bit for
+        bit from it; so does ``pickle``.
+        """
+        xr, theta_i, theta_c, x1, x2, u, lower, upper = self._get_state()
+        return {
+            "format": STATE_FORMAT, "version": STATE_VERSION,
+            "controller": type(self).__name__, "order": int(self.order),
+            "xr": xr, "theta_i": theta_i, "theta_c": float(theta_c), "x1": x1, "x2": x2,
+            "u": float(u), "tube": (float(lower), float(upper)) if self.tube_enabled else None,
+        }
+
+    def set_state(self, state) -> None:
+        """Continue from a state of :meth:`get_state`.
+
+        Raises
+        ------
+        InvalidParameterError
+            If the state does not fit this controller (format, version, controller kind,
+            order, shapes, non-finite values, θ_c outside the projection set, bad band); the
+            controller is then left unchanged.
+        """
+        if not isinstance(state, dict):
+            raise InvalidParameterError(f"state: expected a dict from get_state(), got "
+                                        f"{type(state).__name__}")
+        missing, unknown = _STATE_KEYS - state.keys(), state.keys() - _STATE_KEYS
+        if missing or unknown:
+            raise InvalidParameterError(
+                f"state: missing keys {sorted(missing)}, unknown keys {sorted(unknown)}")
+        if state["format"] != STATE_FORMAT or state["version"] != STATE_VERSION:
+            raise InvalidParameterError(
+                f"state: format/version {state['format']!r}/{state['version']!r} not supported "
+                f"(expected {STATE_FORMAT!r}/{STATE_VERSION})")
+        if state["controller"] != type(self).__name__ or state["order"] != self.order:
+            raise InvalidParameterError(
+                f"state: saved from a {state['controller']} of order {state['order']}, "
+                f"this is a {type(self).__name__} of order {self.order}")
+        tube = state["tube"]
+        if (tube is None) == self.tube_enabled:
+            raise InvalidParameterError("state.tube: tube and classical controllers do not mix")
+        lower, upper = _tube(tube) if tube is not None else (0.0, 0.0)
+        self._set_state(
+            xr=_arrays.vector("state.xr", state["xr"]),
+            theta_i=_arrays.vector("state.theta_i", state["theta_i"]),
+            theta_c=_arrays.scalar("state.theta_c", state["theta_c"]),
+            x1=_arrays.vector("state.x1", state["x1"]),
+            x2=_arrays.vector("state.x2", state["x2"]),
+            u=_arrays.scalar("state.u", state["u"]),
+            lower=lower, upper=upper,
+        )
+
+    def __reduce__(self):
+        return (_rebuild, (type(self), self._config, self.get_state()))
 
     @property
     def tube(self):
@@ -48,7 +141,7 @@ class _Tube:
         return self.status == StepStatus.ok
 
 
-class StateFeedbackTMRAC(_Tube, _core.StateFeedbackTMRAC):
+class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
     r"""State-feedback Tube MRAC (Section 3, Theorem 1), stepped at a fixed ``dt``.
 
     Per step (SPEC §5): :math:`e = x - x_r`, :math:`S = e^T P b_r`,
@@ -88,6 +181,10 @@ class StateFeedbackTMRAC(_Tube, _core.StateFeedbackTMRAC):
         :math:`s = \mathrm{sign}(\theta_r^*)`; default +1.
     xr0 : array_like, shape (n,), optional
         Initial reference state; default 0.
+    strict : bool
+        If true, :meth:`step` raises :class:`BadSampleError` for a sample it rejects
+        (non-finite input or output) instead of only setting ``status``; the state is
+        untouched either way. Default false: the real-time call never raises.
 
     Raises
     ------
@@ -106,7 +203,7 @@ class StateFeedbackTMRAC(_Tube, _core.StateFeedbackTMRAC):
     """
 
     def __init__(self, reference, dt, tube, gamma_i, gamma_p=0.0, gamma_c=1.0, eps=0.5, Q=None,
-                 theta0=None, theta_c0=0.0, sign=1, xr0=None):
+                 theta0=None, theta_c0=0.0, sign=1, xr0=None, strict=False):
         if not isinstance(reference, ReferenceModel):
             raise InvalidParameterError(
                 f"reference: expected a tmrac.ReferenceModel, got {type(reference).__name__}"
@@ -129,13 +226,16 @@ class StateFeedbackTMRAC(_Tube, _core.StateFeedbackTMRAC):
             xr0=empty if xr0 is None else _arrays.vector("xr0", xr0, n),
         )
         self.reference = reference
+        self._finish_init(dict(reference=reference, dt=dt, tube=tube, gamma_i=gamma_i,
+                               gamma_p=gamma_p, gamma_c=gamma_c, eps=eps, Q=Q, theta0=theta0,
+                               theta_c0=theta_c0, sign=sign, xr0=xr0), strict)
 
     def __repr__(self):
         return (f"StateFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
                 f"sign={self.sign}, eps={self.eps})")
 
 
-class OutputFeedbackTMRAC(_Tube, _core.OutputFeedbackTMRAC):
+class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
     r"""Output-feedback Tube MRAC (Section 4, Theorem 2) for plants
     :math:`y = k_p N(s)/D(s)\,u`, ``D`` of degree ``order``, relative degree one, minimum phase.
 
@@ -156,7 +256,7 @@ class OutputFeedbackTMRAC(_Tube, _core.OutputFeedbackTMRAC):
     lam : array_like, shape (n,)
         :math:`\lambda(s)`, monic Hurwitz of degree ``n - 1`` (highest power first);
         ``None`` or ``[1]`` for ``n = 1`` (no filters).
-    dt, tube, gamma_i, gamma_p, gamma_c, eps, theta0, theta_c0, xr0
+    dt, tube, gamma_i, gamma_p, gamma_c, eps, theta0, theta_c0, xr0, strict
         As for :class:`StateFeedbackTMRAC`, with matrices of size ``2n``.
     sign : {+1, -1}
         :math:`s = \mathrm{sign}(k_p / k_r)`.
@@ -169,7 +269,7 @@ class OutputFeedbackTMRAC(_Tube, _core.OutputFeedbackTMRAC):
     """
 
     def __init__(self, reference, order, lam, dt, tube, gamma_i, gamma_p=0.0, gamma_c=1.0,
-                 eps=0.5, theta0=None, theta_c0=0.0, sign=1, xr0=None):
+                 eps=0.5, theta0=None, theta_c0=0.0, sign=1, xr0=None, strict=False):
         if not isinstance(reference, ReferenceModel):
             raise InvalidParameterError(
                 f"reference: expected a tmrac.ReferenceModel, got {type(reference).__name__}"
@@ -197,6 +297,9 @@ class OutputFeedbackTMRAC(_Tube, _core.OutputFeedbackTMRAC):
             xr0=empty if xr0 is None else _arrays.vector("xr0", xr0, reference.order),
         )
         self.reference = reference
+        self._finish_init(dict(reference=reference, order=order, lam=lam, dt=dt, tube=tube,
+                               gamma_i=gamma_i, gamma_p=gamma_p, gamma_c=gamma_c, eps=eps,
+                               theta0=theta0, theta_c0=theta_c0, sign=sign, xr0=xr0), strict)
 
     def __repr__(self):
         return (f"OutputFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "

@@ -29,6 +29,8 @@ class SimulationResult:
     omega, theta : (N, n+1) regressor ``[x, r]`` and gains
     theta_c : (N,) correction gain
     uc_lower, uc_upper : (N,) the band used at each step (zeros for classical MRAC)
+    record_every : int
+        1, or k when only every k-th step was recorded (then N = ceil(steps / k)).
     """
 
     t: np.ndarray
@@ -50,14 +52,23 @@ class SimulationResult:
     uc_upper: np.ndarray
     dt: float
     tube: bool
+    record_every: int = 1
     meta: dict = field(default_factory=dict)
 
     @property
     def n_steps(self) -> int:
+        """Rows recorded."""
         return self.t.shape[0]
 
     def effort(self, t_end=None) -> float:
-        """:math:`\\int_0^{t_{end}} u^2 dt` with u held on each step (rectangle rule is exact)."""
+        """:math:`\\int_0^{t_{end}} u^2 dt` with u held on each step (the sum is exact).
+
+        Needs every step: raises for a run recorded with ``record_every > 1``.
+        """
+        if self.record_every != 1:
+            raise InvalidParameterError(
+                "record_every: effort needs every step; this run kept every "
+                f"{self.record_every}th only")
         k = self.n_steps if t_end is None else int(round(t_end / self.dt))
         return float(np.sum(self.u[:k] ** 2) * self.dt)
 
@@ -86,6 +97,8 @@ class OutputFeedbackResult:
     theta_c : (N,) correction gain
     x : (N, n) plant state (of the simulated realisation)
     uc_lower, uc_upper : (N,) the band used at each step (zeros for classical MRAC)
+    record_every : int
+        1, or k when only every k-th step was recorded.
     """
 
     t: np.ndarray
@@ -107,6 +120,7 @@ class OutputFeedbackResult:
     uc_upper: np.ndarray
     dt: float
     tube: bool
+    record_every: int = 1
     meta: dict = field(default_factory=dict)
 
     n_steps = SimulationResult.n_steps
@@ -132,7 +146,8 @@ def _steps(t_final, dt):
     return n
 
 
-def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=False):
+def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=False,
+             record_every=1, max_abs=np.inf):
     """Run plant and controller in closed loop for ``N = round(t_final / dt)`` steps.
 
     Both start from their initial states (the controller is reset first); the
@@ -157,6 +172,12 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     allow_nonminimum_phase : bool
         Output feedback only: run a plant with zeros in the closed right half-plane
         (outside Theorem 2, for experiments).
+    record_every : int
+        Keep only every k-th step (steps 0, k, 2k, ...) for long runs; the loop still runs
+        every step.
+    max_abs : float
+        Stop with :class:`SimulationError` once ``|u|`` or any plant state (or ``|y|``)
+        exceeds it; default ``inf`` (only non-finite values stop the run).
 
     Returns
     -------
@@ -167,8 +188,15 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     InvalidParameterError
         For a bad argument (named in the message).
     SimulationError
-        If the loop stops producing finite values; the message gives the step.
+        If the loop stops producing finite values or leaves ``max_abs``; the message gives
+        the step.
     """
+    if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) \
+            or record_every < 1:
+        raise InvalidParameterError(f"record_every: must be an integer >= 1, got {record_every!r}")
+    max_abs = _arrays.scalar("max_abs", max_abs)
+    if not max_abs > 0:
+        raise InvalidParameterError(f"max_abs: must be > 0 (inf for no limit), got {max_abs}")
     if not isinstance(plant, LinearPlant):
         raise InvalidParameterError(f"plant: expected a tmrac.LinearPlant, got {type(plant).__name__}")
     if not isinstance(ctrl, (StateFeedbackTMRAC, OutputFeedbackTMRAC)):
@@ -203,8 +231,9 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
             lo, hi = np.full(n_steps, ctrl.tube[0]), np.full(n_steps, ctrl.tube[1])
         else:
             lo = hi = np.zeros(n_steps)
-    common = dict(t=t, r=r_arr, d=d_arr, uc_lower=lo, uc_upper=hi, dt=ctrl.dt,
-                  tube=ctrl.tube_enabled)
+    every = int(record_every)
+    common = dict(t=t[::every], r=r_arr[::every], d=d_arr[::every], uc_lower=lo[::every],
+                  uc_upper=hi[::every], dt=ctrl.dt, tube=ctrl.tube_enabled, record_every=every)
     if isinstance(ctrl, OutputFeedbackTMRAC):
         if plant.c is None:
             raise InvalidParameterError(
@@ -212,9 +241,11 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
                 "(see LinearPlant.from_transfer_function)"
             )
         out = _core.simulate_output_feedback(ctrl, plant.A, plant.b, plant.c, plant.x0, r_arr,
-                                             *band, d_arr, bool(allow_nonminimum_phase))
+                                             *band, d_arr, bool(allow_nonminimum_phase),
+                                             every, max_abs)
         return OutputFeedbackResult(**common, **out)
     if allow_nonminimum_phase:
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
-    out = _core.simulate_state_feedback(ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr)
+    out = _core.simulate_state_feedback(ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr,
+                                        every, max_abs)
     return SimulationResult(**common, **out)

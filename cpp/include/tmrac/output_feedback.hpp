@@ -7,6 +7,7 @@
 #include <cmath>
 #include <string>
 
+#include "tmrac/controller_state.hpp"
 #include "tmrac/discretization.hpp"
 #include "tmrac/errors.hpp"
 #include "tmrac/reference_model.hpp"
@@ -158,6 +159,34 @@ class OutputFeedbackTMRAC {
   }
 
   bool set_band(double lower, double upper) noexcept { return core_.set_band(lower, upper); }
+
+  //! The adapted state, to be saved. Allocates.
+  ControllerState state() const {
+    ControllerState s;
+    s.xr = ref_.state();
+    s.theta_i = core_.law().theta_i();
+    s.theta_c = core_.correction().value();
+    s.x1 = Eigen::VectorXd(filter_u_.state());
+    s.x2 = Eigen::VectorXd(filter_y_.state());
+    s.u = u_;
+    s.band = core_.band();
+    return s;
+  }
+
+  //! Continues from a saved state; throws InvalidParameter and changes
+  //! nothing if it does not fit this controller.
+  void set_state(const ControllerState& s) {
+    detail::check_state(s, reference_.order(), 2 * n_, n_ - 1, core_.tube_enabled(),
+                        core_.sign(), core_.correction().edge());
+    ref_.set_state(s.xr);
+    if (n_ > 1) {
+      filter_u_.set_state(s.x1);
+      filter_y_.set_state(s.x2);
+    }
+    core_.restore(s.theta_i, s.theta_c, core_.tube_enabled() ? s.band : core_.band());
+    u_ = s.u;
+    status_ = StepStatus::ok;
+  }
 
   // Configuration.
   Eigen::Index order() const noexcept { return n_; }

@@ -4,6 +4,8 @@
 
 #include <Eigen/Dense>
 
+#include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -40,7 +42,46 @@ struct StateFeedbackRecord {
 //! the controller's band); d: per-step input disturbance (empty: none).
 //! Throws InvalidParameter for bad inputs before the loop, SimulationError
 //! if the loop stops producing finite values.
+struct SimulationOptions {
+  //! Stop with SimulationError once |u| or any |x| exceeds this (a diverging loop).
+  double max_abs{std::numeric_limits<double>::infinity()};
+  //! Record every k-th step only (rows = ceil(steps / record_every)).
+  Eigen::Index record_every{1};
+};
+
+//! Rows a record needs for a run of `steps` steps.
+inline Eigen::Index recorded_rows(Eigen::Index steps, const SimulationOptions& o) {
+  return o.record_every > 0 ? (steps + o.record_every - 1) / o.record_every : 0;
+}
+
 namespace detail {
+
+inline void check_options(const SimulationOptions& o) {
+  if (o.record_every < 1) {
+    throw InvalidParameter("record_every", "must be >= 1, got " + std::to_string(o.record_every));
+  }
+  if (std::isnan(o.max_abs) || !(o.max_abs > 0.0)) {
+    throw InvalidParameter("max_abs", "must be > 0 (inf for no limit), got " + check::num(o.max_abs));
+  }
+}
+
+[[noreturn]] inline void throw_diverged(Eigen::Index k, StepStatus status,
+                                       const SimulationOptions& o) {
+  if (status != StepStatus::ok) throw SimulationError(k, "the closed loop diverged: non-finite u");
+  throw SimulationError(k, "the closed loop left |u| <= max_abs = " + check::num(o.max_abs));
+}
+
+template <class Vector>
+void check_sample(Eigen::Index k, const Vector& x, double u_or_y, const SimulationOptions& o,
+                  const char* what) {
+  if (!x.allFinite() || !std::isfinite(u_or_y)) {
+    throw SimulationError(k, std::string("the closed loop diverged: non-finite ") + what);
+  }
+  if (x.cwiseAbs().maxCoeff() > o.max_abs || std::abs(u_or_y) > o.max_abs) {
+    throw SimulationError(k, std::string("the closed loop left |") + what + "| <= max_abs = " +
+                                 check::num(o.max_abs));
+  }
+}
 
 //! Checks the per-step inputs of a run; true when a per-step band is given.
 inline bool check_run_inputs(bool tube_enabled, const Eigen::Ref<const Eigen::VectorXd>& r,
@@ -77,8 +118,11 @@ void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
               const Eigen::Ref<const Eigen::VectorXd>& r,
               const Eigen::Ref<const Eigen::VectorXd>& lower,
               const Eigen::Ref<const Eigen::VectorXd>& upper,
-              const Eigen::Ref<const Eigen::VectorXd>& d, StateFeedbackRecord& out) {
-  const Eigen::Index steps = r.size();
+              const Eigen::Ref<const Eigen::VectorXd>& d, StateFeedbackRecord& out,
+              const SimulationOptions& options = {}) {
+  detail::check_options(options);
+  const Eigen::Index steps = r.size(), every = options.record_every;
+  const Eigen::Index rows_needed = recorded_rows(steps, options);
   const Eigen::Index n = ctrl.order();
   if (plant.order() != n) {
     throw InvalidParameter("plant", "has order " + std::to_string(plant.order()) +
@@ -86,7 +130,7 @@ void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
   }
   const bool banded = detail::check_run_inputs(ctrl.tube_enabled(), r, lower, upper, d);
   auto rows = [&](const auto& m, Eigen::Index cols, const char* name) {
-    detail::check_record(m, steps, cols, name);
+    detail::check_record(m, rows_needed, cols, name);
   };
   rows(out.x, n, "x"), rows(out.xr, n, "xr"), rows(out.e, n, "e");
   rows(out.xr_lower, n, "xr_lower"), rows(out.xr_upper, n, "xr_upper");
@@ -101,24 +145,28 @@ void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
   ZohSystem<N> edge_hi = edge_lo;
   for (Eigen::Index k = 0; k < steps; ++k) {
     const auto& x = plant.state();
+    detail::check_sample(k, x, 0.0, options, "x");
     if (banded) ctrl.set_band(lower(k), upper(k));
     const double u = ctrl.step(x, r(k));
-    if (ctrl.status() != StepStatus::ok) {
+    if (ctrl.status() != StepStatus::ok || !(std::abs(u) <= options.max_abs)) {
       ctrl.set_band(band.lower, band.upper);
-      throw SimulationError(k, "the closed loop diverged (non-finite plant state or control)");
+      detail::throw_diverged(k, ctrl.status(), options);
     }
-    out.x.row(k) = x.transpose();
-    out.xr.row(k) = ctrl.xr().transpose();
-    out.e.row(k) = ctrl.e().transpose();
-    out.xr_lower.row(k) = edge_lo.state().transpose();
-    out.xr_upper.row(k) = edge_hi.state().transpose();
-    out.omega.row(k) = ctrl.omega().transpose();
-    out.theta.row(k) = ctrl.theta().transpose();
-    out.u(k) = u;
-    out.ua(k) = ctrl.ua();
-    out.uc(k) = ctrl.uc();
-    out.S(k) = ctrl.S();
-    out.theta_c(k) = ctrl.theta_c();
+    if (k % every == 0) {
+      const Eigen::Index j = k / every;
+      out.x.row(j) = x.transpose();
+      out.xr.row(j) = ctrl.xr().transpose();
+      out.e.row(j) = ctrl.e().transpose();
+      out.xr_lower.row(j) = edge_lo.state().transpose();
+      out.xr_upper.row(j) = edge_hi.state().transpose();
+      out.omega.row(j) = ctrl.omega().transpose();
+      out.theta.row(j) = ctrl.theta().transpose();
+      out.u(j) = u;
+      out.ua(j) = ctrl.ua();
+      out.uc(j) = ctrl.uc();
+      out.S(j) = ctrl.S();
+      out.theta_c(j) = ctrl.theta_c();
+    }
     const Band& b = ctrl.band();
     edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
     edge_hi.advance(ctrl.tube_enabled() ? r(k) + b.upper : r(k));
@@ -143,8 +191,10 @@ void simulate(LinearPlant<N>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
               const Eigen::Ref<const Eigen::VectorXd>& lower,
               const Eigen::Ref<const Eigen::VectorXd>& upper,
               const Eigen::Ref<const Eigen::VectorXd>& d, OutputFeedbackRecord& out,
-              bool allow_nonminimum_phase = false) {
-  const Eigen::Index steps = r.size();
+              bool allow_nonminimum_phase = false, const SimulationOptions& options = {}) {
+  detail::check_options(options);
+  const Eigen::Index steps = r.size(), every = options.record_every;
+  const Eigen::Index rows_needed = recorded_rows(steps, options);
   const Eigen::Index n = ctrl.order();
   if (!plant.has_output()) throw InvalidParameter("plant", "output feedback needs the plant's output c");
   if (plant.order() != n) {
@@ -155,7 +205,7 @@ void simulate(LinearPlant<N>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
   check_output_plant(ss, ctrl.reference(), ctrl.sign(), allow_nonminimum_phase);
   const bool banded = detail::check_run_inputs(ctrl.tube_enabled(), r, lower, upper, d);
   auto rows = [&](const auto& m, Eigen::Index cols, const char* name) {
-    detail::check_record(m, steps, cols, name);
+    detail::check_record(m, rows_needed, cols, name);
   };
   rows(out.x, n, "x"), rows(out.omega, 2 * n, "omega"), rows(out.theta, 2 * n, "theta");
   rows(out.y, 1, "y"), rows(out.yr, 1, "yr"), rows(out.e, 1, "e");
@@ -171,24 +221,28 @@ void simulate(LinearPlant<N>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
   const auto& c_r = ctrl.c_r();
   for (Eigen::Index k = 0; k < steps; ++k) {
     const double y = plant.output();
+    detail::check_sample(k, plant.state(), y, options, "y");
     if (banded) ctrl.set_band(lower(k), upper(k));
     const double u = ctrl.step(y, r(k));
-    if (ctrl.status() != StepStatus::ok) {
+    if (ctrl.status() != StepStatus::ok || !(std::abs(u) <= options.max_abs)) {
       ctrl.set_band(band.lower, band.upper);
-      throw SimulationError(k, "the closed loop diverged (non-finite plant output or control)");
+      detail::throw_diverged(k, ctrl.status(), options);
     }
-    out.x.row(k) = plant.state().transpose();
-    out.omega.row(k) = ctrl.omega().transpose();
-    out.theta.row(k) = ctrl.theta().transpose();
-    out.y(k) = y;
-    out.yr(k) = ctrl.yr();
-    out.e(k) = ctrl.e();
-    out.yr_lower(k) = c_r.dot(edge_lo.state());
-    out.yr_upper(k) = c_r.dot(edge_hi.state());
-    out.u(k) = u;
-    out.ua(k) = ctrl.ua();
-    out.uc(k) = ctrl.uc();
-    out.theta_c(k) = ctrl.theta_c();
+    if (k % every == 0) {
+      const Eigen::Index j = k / every;
+      out.x.row(j) = plant.state().transpose();
+      out.omega.row(j) = ctrl.omega().transpose();
+      out.theta.row(j) = ctrl.theta().transpose();
+      out.y(j) = y;
+      out.yr(j) = ctrl.yr();
+      out.e(j) = ctrl.e();
+      out.yr_lower(j) = c_r.dot(edge_lo.state());
+      out.yr_upper(j) = c_r.dot(edge_hi.state());
+      out.u(j) = u;
+      out.ua(j) = ctrl.ua();
+      out.uc(j) = ctrl.uc();
+      out.theta_c(j) = ctrl.theta_c();
+    }
     const Band& b = ctrl.band();
     edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
     edge_hi.advance(ctrl.tube_enabled() ? r(k) + b.upper : r(k));

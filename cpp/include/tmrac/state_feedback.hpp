@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "tmrac/controller_state.hpp"
 #include "tmrac/discretization.hpp"
 #include "tmrac/errors.hpp"
 #include "tmrac/lyapunov.hpp"
@@ -98,6 +99,28 @@ class StateFeedbackTMRAC {
   //! Moves the band between steps; an invalid band (non-finite or
   //! lower > upper) is refused and the old one kept.
   bool set_band(double lower, double upper) noexcept { return core_.set_band(lower, upper); }
+
+  //! The adapted state, to be saved. Allocates.
+  ControllerState state() const {
+    ControllerState s;
+    s.xr = ref_.state();
+    s.theta_i = core_.law().theta_i();
+    s.theta_c = core_.correction().value();
+    s.u = u_;
+    s.band = core_.band();
+    return s;
+  }
+
+  //! Continues from a saved state; throws InvalidParameter and changes
+  //! nothing if it does not fit this controller.
+  void set_state(const ControllerState& s) {
+    detail::check_state(s, n_, n_ + 1, 0, core_.tube_enabled(), core_.sign(),
+                        core_.correction().edge());
+    ref_.set_state(s.xr);
+    core_.restore(s.theta_i, s.theta_c, core_.tube_enabled() ? s.band : core_.band());
+    u_ = s.u;
+    status_ = StepStatus::ok;
+  }
 
   // Configuration.
   Eigen::Index order() const noexcept { return n_; }

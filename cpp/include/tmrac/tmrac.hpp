@@ -2,6 +2,7 @@
 #pragma once
 
 #include "tmrac/adaptive_law.hpp"
+#include "tmrac/controller_state.hpp"
 #include "tmrac/discretization.hpp"
 #include "tmrac/errors.hpp"
 #include "tmrac/lyapunov.hpp"

@@ -85,6 +85,14 @@ class TubeAdaptation {
     return true;
   }
 
+  //! Restores theta_I, theta_c and the band (already validated by the caller).
+  template <class Derived>
+  void restore(const Eigen::MatrixBase<Derived>& theta_i, double theta_c, const Band& band) noexcept {
+    law_.set_theta_i(theta_i);
+    gain_.set_value(theta_c);
+    band_ = band;
+  }
+
   Eigen::Index size() const noexcept { return law_.size(); }
   bool tube_enabled() const noexcept { return tube_; }
   const Band& band() const noexcept { return band_; }
