@@ -45,12 +45,27 @@ target_include_directories(
 target_compile_features(tmrac INTERFACE cxx_std_17)
 target_link_libraries(tmrac INTERFACE Eigen3::Eigen)
 
+# Installable header-only package: find_package(tmrac) gives tmrac::tmrac.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(DIRECTORY cpp/include/tmrac DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS tmrac EXPORT tmracTargets)
+install(EXPORT tmracTargets NAMESPACE tmrac:: DESTINATION ${CMAKE_INSTALL_DATADIR}/tmrac/cmake)
+configure_package_config_file(cmake/tmracConfig.cmake.in
+                              ${CMAKE_CURRENT_BINARY_DIR}/tmracConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_DATADIR}/tmrac/cmake)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/tmracConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tmracConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/tmracConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/tmrac/cmake)
+
 if(TMRAC_BUILD_PYTHON)
   set(PYBIND11_FINDPYTHON ON)
   find_package(pybind11 CONFIG REQUIRED)
   pybind11_add_module(_core MODULE cpp/bindings/python.cpp)
   target_link_libraries(_core PRIVATE tmrac::tmrac)
-  install(TARGETS _core DESTINATION tmrac)
+  install(TARGETS _core DESTINATION tmrac COMPONENT python)
 endif()
 
 if(TMRAC_BUILD_TESTS)

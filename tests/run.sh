@@ -27,4 +27,13 @@ cmake_tests() {  # build dir, extra CMake arguments
 cmake_tests build/cpp -DCMAKE_BUILD_TYPE=Release
 cmake_tests build/cpp-sanitize -DCMAKE_BUILD_TYPE=Debug -DTMRAC_SANITIZE=ON
 
+# The installed package: a separate project finds it with find_package(tmrac) and runs.
+rm -rf build/install build/consumer
+cmake --install build/cpp --prefix build/install >/dev/null
+eigen_prefix=$("$PY" -m cmeel cmake 2>/dev/null)
+cmake -S examples/cpp/consumer -B build/consumer -G Ninja \
+  -DCMAKE_PREFIX_PATH="$PWD/build/install;$eigen_prefix" >/dev/null
+cmake --build build/consumer
+./build/consumer/embed_loop
+
 "$PY" -m pytest -q "$@"
