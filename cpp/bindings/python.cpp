@@ -5,6 +5,8 @@
 #include <pybind11/stl.h>
 
 #include <optional>
+#include <type_traits>
+#include <utility>
 
 #include "tmrac/tmrac.hpp"
 
@@ -27,6 +29,46 @@ Eigen::Map<tmrac::RowMatrix> map(py::array_t<double>& a) {
 }
 
 Eigen::Map<VectorXd> map_vec(py::array_t<double>& a) { return {a.mutable_data(), a.shape(0)}; }
+
+//! Calls f with std::integral_constant<int, N>: the fixed order for 1..8, else Eigen::Dynamic.
+template <class F>
+decltype(auto) with_order(Eigen::Index n, F&& f) {
+  switch (n) {
+    case 1: return f(std::integral_constant<int, 1>{});
+    case 2: return f(std::integral_constant<int, 2>{});
+    case 3: return f(std::integral_constant<int, 3>{});
+    case 4: return f(std::integral_constant<int, 4>{});
+    case 5: return f(std::integral_constant<int, 5>{});
+    case 6: return f(std::integral_constant<int, 6>{});
+    case 7: return f(std::integral_constant<int, 7>{});
+    case 8: return f(std::integral_constant<int, 8>{});
+    default: return f(std::integral_constant<int, Eigen::Dynamic>{});
+  }
+}
+
+//! Runs simulate() on a fixed-size copy of ctrl and plant where the order
+//! allows, then carries the controller's final state back.
+template <class Dyn, class... Args>
+void run_fixed(Dyn& ctrl, tmrac::LinearPlant<Eigen::Dynamic>& plant, Args&&... args) {
+  with_order(ctrl.order(), [&](auto order) {
+    constexpr int N = decltype(order)::value;
+    if constexpr (N == Eigen::Dynamic) {
+      tmrac::simulate(plant, ctrl, std::forward<Args>(args)...);
+    } else {
+      using Fixed = std::conditional_t<std::is_same_v<Dyn, SF>, tmrac::StateFeedbackTMRAC<N>,
+                                       tmrac::OutputFeedbackTMRAC<N, Eigen::Dynamic>>;
+      Fixed fixed(ctrl);
+      tmrac::LinearPlant<N> fixed_plant(plant);
+      try {
+        tmrac::simulate(fixed_plant, fixed, std::forward<Args>(args)...);
+      } catch (...) {
+        ctrl = Dyn(fixed);
+        throw;
+      }
+      ctrl = Dyn(fixed);
+    }
+  });
+}
 
 tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs) {
   tmrac::SimulationOptions o;
@@ -62,7 +104,7 @@ py::dict simulate_state_feedback(SF& ctrl, const MatrixXd& A, const VectorXd& b,
                                  map_vec(ua), map_vec(uc), map_vec(S), map_vec(theta_c)};
   {
     py::gil_scoped_release release;
-    tmrac::simulate(plant, ctrl, r, lower, upper, d, rec, opt);
+    run_fixed(ctrl, plant, r, lower, upper, d, rec, opt);
   }
   return out;
 }
@@ -94,7 +136,7 @@ py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b
                                   map_vec(u),   map_vec(ua), map_vec(uc), map_vec(theta_c)};
   {
     py::gil_scoped_release release;
-    tmrac::simulate(plant, ctrl, r, lower, upper, d, rec, allow_nonminimum_phase, opt);
+    run_fixed(ctrl, plant, r, lower, upper, d, rec, allow_nonminimum_phase, opt);
   }
   return out;
 }

@@ -44,6 +44,11 @@ class PIAdaptiveLaw {
     theta_i_ = theta0_;
   }
 
+  //! The same law at another compile-time size (fixed <-> dynamic).
+  template <int M2>
+  explicit PIAdaptiveLaw(const PIAdaptiveLaw<M2>& o)
+      : gamma_p_(o.gamma_p_), step_gain_(o.step_gain_), theta0_(o.theta0_), theta_i_(o.theta_i_) {}
+
   Eigen::Index size() const noexcept { return theta_i_.size(); }
   const Vector& theta_i() const noexcept { return theta_i_; }
   const Vector& theta0() const noexcept { return theta0_; }
@@ -67,6 +72,9 @@ class PIAdaptiveLaw {
   void reset() noexcept { theta_i_ = theta0_; }
 
  private:
+  template <int>
+  friend class PIAdaptiveLaw;
+
   Matrix gamma_p_;    // s Gamma_p
   Matrix step_gain_;  // h s Gamma_I
   Vector theta0_;

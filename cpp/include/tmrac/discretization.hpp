@@ -48,6 +48,11 @@ class ZohSystem {
     next_ = Vector::Zero(A.rows());
   }
 
+  //! The same system at another compile-time size (fixed <-> dynamic).
+  template <int M>
+  explicit ZohSystem(const ZohSystem<M>& other)
+      : Phi_(other.Phi()), Gamma_(other.Gamma()), x_(other.state()), next_(other.state()) {}
+
   Eigen::Index order() const noexcept { return x_.size(); }
   const Matrix& Phi() const noexcept { return Phi_; }
   const Vector& Gamma() const noexcept { return Gamma_; }

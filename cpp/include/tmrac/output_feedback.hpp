@@ -114,6 +114,16 @@ class OutputFeedbackTMRAC {
     reset();
   }
 
+  //! The same controller, state and last signals at other compile-time
+  //! sizes (fixed <-> dynamic); throws InvalidParameter if an order differs.
+  template <int N2, int NR2>
+  explicit OutputFeedbackTMRAC(const OutputFeedbackTMRAC<N2, NR2>& o)
+      : n_((check::order<N>(o.n_, "order"), o.n_)), reference_(o.reference_),
+        ref_((check::order<NR>(o.reference_.order(), "A_r"), o.ref_)), core_(o.core_),
+        dt_(o.dt_), filter_u_(o.filter_u_), filter_y_(o.filter_y_), lambda_(o.lambda_),
+        c_r_(o.c_r_), xr0_(o.xr0_), status_(o.status_), omega_(o.omega_), yr_(o.yr_), e_(o.e_),
+        u_(o.u_) {}
+
   //! One controller step at t_k: reads y_k and r_k, returns u_k (held until
   //! the next step) and advances the reference model, the filters, theta_I
   //! and theta_c. A bad sample returns the last good u and changes no state.
@@ -246,6 +256,9 @@ class OutputFeedbackTMRAC {
     if (!poly::hurwitz(lambda)) throw InvalidParameter("lam", "must be Hurwitz");
     return lambda;
   }
+
+  template <int, int>
+  friend class OutputFeedbackTMRAC;
 
   Eigen::Index n_;
   ReferenceModel reference_;

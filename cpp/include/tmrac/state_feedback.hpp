@@ -56,6 +56,14 @@ class StateFeedbackTMRAC {
     reset();
   }
 
+  //! The same controller, state and last signals at another compile-time
+  //! order (fixed <-> dynamic); throws InvalidParameter if the order differs.
+  template <int N2>
+  explicit StateFeedbackTMRAC(const StateFeedbackTMRAC<N2>& o)
+      : n_(o.n_), reference_(o.reference_), ref_((check::order<N>(o.n_, "order"), o.ref_)),
+        core_(o.core_), dt_(o.dt_), P_(o.P_), Pb_(o.Pb_), xr0_(o.xr0_), status_(o.status_),
+        e_(o.e_), xr_(o.xr_), omega_(o.omega_), u_(o.u_) {}
+
   //! One controller step at t_k: reads x_k and r_k, returns u_k (held until
   //! the next step) and advances the reference model, theta_I and theta_c.
   //! A bad sample returns the last good u and leaves every state untouched.
@@ -155,6 +163,9 @@ class StateFeedbackTMRAC {
   double theta_c_state() const noexcept { return core_.correction().value(); }
 
  private:
+  template <int>
+  friend class StateFeedbackTMRAC;
+
   Eigen::Index n_;
   ReferenceModel reference_;
   ZohSystem<N> ref_;

@@ -45,6 +45,12 @@ class TubeAdaptation {
     reset();
   }
 
+  //! The same adaptation at another compile-time size (fixed <-> dynamic).
+  template <int M2>
+  explicit TubeAdaptation(const TubeAdaptation<M2>& o)
+      : law_(o.law_), gain_(o.gain_), tube_(o.tube_), band_(o.band_), eta_(o.eta_),
+        theta_(o.theta_), S_(o.S_), v_(o.v_), theta_c_(o.theta_c_), ua_(o.ua_), uc_(o.uc_) {}
+
   //! Signals of one step from omega and S; no state changes.
   template <class Derived>
   double compute(const Eigen::MatrixBase<Derived>& omega, double S) noexcept {
@@ -110,6 +116,9 @@ class TubeAdaptation {
   double uc() const noexcept { return uc_; }
 
  private:
+  template <int>
+  friend class TubeAdaptation;
+
   PIAdaptiveLaw<M> law_;
   CorrectionGain gain_;
   bool tube_ = true;
