@@ -4,7 +4,10 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <optional>
+#include <string>
+#include <vector>
 #include <type_traits>
 #include <utility>
 
@@ -138,6 +141,128 @@ py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b
     py::gil_scoped_release release;
     run_fixed(ctrl, plant, r, lower, upper, d, rec, allow_nonminimum_phase, opt);
   }
+  return out;
+}
+
+// ---- many runs across threads -------------------------------------------------
+
+using CRefRM = Eigen::Ref<const tmrac::RowMatrix>;
+
+//! The signals a record holds, in the order of its fields, with their widths.
+struct SignalSpec {
+  const char* name;
+  int width;  // 0: one column; 1: n; 2: n + 1; 3: 2n
+};
+const std::vector<SignalSpec> kStateFeedbackSignals = {
+    {"x", 1},  {"xr", 1}, {"e", 1},  {"xr_lower", 1}, {"xr_upper", 1}, {"omega", 2},
+    {"theta", 2}, {"u", 0}, {"ua", 0}, {"uc", 0}, {"S", 0}, {"theta_c", 0}};
+const std::vector<SignalSpec> kOutputFeedbackSignals = {
+    {"x", 1},  {"omega", 3}, {"theta", 3}, {"y", 0},  {"yr", 0}, {"e", 0},
+    {"yr_lower", 0}, {"yr_upper", 0}, {"u", 0}, {"ua", 0}, {"uc", 0}, {"theta_c", 0}};
+
+Eigen::Index width(int kind, Eigen::Index n) {
+  switch (kind) {
+    case 0: return 1;
+    case 1: return n;
+    case 2: return n + 1;
+    default: return 2 * n;
+  }
+}
+
+template <class Ctrl>
+py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<MatrixXd>& A,
+                       const std::vector<VectorXd>& b, const std::vector<VectorXd>& c,
+                       const std::vector<VectorXd>& x0, const CRefRM& r, const CRefRM& lower,
+                       const CRefRM& upper, const CRefRM& d,
+                       const std::vector<std::string>& signals, unsigned n_threads,
+                       bool allow_nonminimum_phase, double max_abs) {
+  constexpr bool sf = std::is_same_v<Ctrl, SF>;
+  const auto& specs = sf ? kStateFeedbackSignals : kOutputFeedbackSignals;
+  const std::size_t cases = ctrls.size();
+  if (A.size() != cases || b.size() != cases || x0.size() != cases || (!sf && c.size() != cases) ||
+      static_cast<std::size_t>(r.rows()) != cases) {
+    throw tmrac::InvalidParameter("plants", "need one plant and one reference row per controller");
+  }
+  for (std::size_t i = 0; i < cases; ++i) {
+    for (std::size_t j = 0; j < i; ++j) {
+      if (ctrls[i] == ctrls[j]) {
+        throw tmrac::InvalidParameter("controllers", "cases " + std::to_string(j) + " and " +
+                                                         std::to_string(i) + " share one controller");
+      }
+    }
+    if (ctrls[i]->order() != ctrls[0]->order()) {
+      throw tmrac::InvalidParameter("controllers", "all must have the same order");
+    }
+  }
+  const Eigen::Index steps = r.cols(), n = cases ? ctrls[0]->order() : 0;
+  const auto opt = options(1, max_abs);
+  std::vector<bool> wanted(specs.size(), false);
+  py::dict out;
+  std::vector<double*> base(specs.size(), nullptr);
+  for (const auto& name : signals) {
+    auto it = std::find_if(specs.begin(), specs.end(), [&](const SignalSpec& s) { return name == s.name; });
+    if (it == specs.end()) throw tmrac::InvalidParameter("signals", "unknown signal '" + name + "'");
+    const std::size_t k = it - specs.begin();
+    if (wanted[k]) continue;
+    wanted[k] = true;
+    const Eigen::Index w = width(it->width, n);
+    py::array_t<double> a = it->width == 0
+        ? py::array_t<double>({static_cast<py::ssize_t>(cases), static_cast<py::ssize_t>(steps)})
+        : py::array_t<double>({static_cast<py::ssize_t>(cases), static_cast<py::ssize_t>(steps),
+                               static_cast<py::ssize_t>(w)});
+    base[k] = a.mutable_data();
+    out[it->name] = a;
+  }
+  py::array_t<double> effort(cases), peak(cases), final_e(cases), rms_e(cases);
+  double* m_effort = effort.mutable_data();
+  double* m_peak = peak.mutable_data();
+  double* m_final = final_e.mutable_data();
+  double* m_rms = rms_e.mutable_data();
+  const VectorXd none;
+  {
+    py::gil_scoped_release release;
+    tmrac::parallel_for(cases, n_threads, [&](std::size_t i) {
+      std::vector<std::vector<double>> scratch;
+      std::vector<double*> ptr(specs.size());
+      for (std::size_t k = 0; k < specs.size(); ++k) {
+        const Eigen::Index w = width(specs[k].width, n);
+        if (wanted[k]) {
+          ptr[k] = base[k] + static_cast<Eigen::Index>(i) * steps * w;
+        } else {
+          scratch.emplace_back(static_cast<std::size_t>(steps * w));
+          ptr[k] = scratch.back().data();
+        }
+      }
+      auto M = [&](std::size_t k) {
+        return Eigen::Map<tmrac::RowMatrix>(ptr[k], steps, width(specs[k].width, n));
+      };
+      auto V = [&](std::size_t k) { return Eigen::Map<VectorXd>(ptr[k], steps); };
+      const VectorXd ri = r.row(i).transpose();
+      const VectorXd lo = lower.rows() ? VectorXd(lower.row(i).transpose()) : none;
+      const VectorXd hi = upper.rows() ? VectorXd(upper.row(i).transpose()) : none;
+      const VectorXd di = d.rows() ? VectorXd(d.row(i).transpose()) : none;
+      Ctrl& ctrl = *ctrls[i];
+      if constexpr (sf) {
+        tmrac::LinearPlant<Eigen::Dynamic> plant(A[i], b[i], ctrl.dt(), x0[i]);
+        tmrac::StateFeedbackRecord rec{M(0), M(1), M(2), M(3), M(4), M(5), M(6),
+                                       V(7), V(8), V(9), V(10), V(11)};
+        run_fixed(ctrl, plant, ri, lo, hi, di, rec, opt);
+        const auto m = tmrac::run_metrics(rec.u, rec.e, ctrl.dt());
+        m_effort[i] = m.effort, m_peak[i] = m.peak_abs_u, m_final[i] = m.final_abs_e, m_rms[i] = m.rms_e;
+      } else {
+        tmrac::LinearPlant<Eigen::Dynamic> plant(A[i], b[i], ctrl.dt(), x0[i], c[i]);
+        tmrac::OutputFeedbackRecord rec{M(0), M(1), M(2), V(3), V(4),  V(5),
+                                        V(6), V(7), V(8), V(9), V(10), V(11)};
+        run_fixed(ctrl, plant, ri, lo, hi, di, rec, allow_nonminimum_phase, opt);
+        const auto m = tmrac::run_metrics(rec.u, rec.e, ctrl.dt());
+        m_effort[i] = m.effort, m_peak[i] = m.peak_abs_u, m_final[i] = m.final_abs_e, m_rms[i] = m.rms_e;
+      }
+    });
+  }
+  out["effort"] = effort;
+  out["peak_abs_u"] = peak;
+  out["final_abs_e"] = final_e;
+  out["rms_e"] = rms_e;
   return out;
 }
 
@@ -373,6 +498,15 @@ PYBIND11_MODULE(_core, m) {
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
         py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
         py::arg("record_every"), py::arg("max_abs"));
+
+  m.def("simulate_many_state_feedback", &simulate_many<SF>, py::arg("ctrls"), py::arg("A"),
+        py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
+        py::arg("upper"), py::arg("d"), py::arg("signals"), py::arg("n_threads"),
+        py::arg("allow_nonminimum_phase"), py::arg("max_abs"));
+  m.def("simulate_many_output_feedback", &simulate_many<OF>, py::arg("ctrls"), py::arg("A"),
+        py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
+        py::arg("upper"), py::arg("d"), py::arg("signals"), py::arg("n_threads"),
+        py::arg("allow_nonminimum_phase"), py::arg("max_abs"));
 
   m.def("simulate_state_feedback", &simulate_state_feedback, py::arg("ctrl"), py::arg("A"),
         py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"), py::arg("upper"),

@@ -8,10 +8,11 @@ from ._core import InvalidParameterError, SimulationError, StepStatus, solve_lya
 from ._version import __version__
 from .controllers import BadSampleError, OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant, ReferenceModel
-from .simulation import OutputFeedbackResult, SimulationResult, simulate
+from .simulation import BatchResult, OutputFeedbackResult, SimulationResult, simulate, simulate_many
 
 __all__ = [
     "BadSampleError",
+    "BatchResult",
     "InvalidParameterError",
     "LinearPlant",
     "OutputFeedbackResult",
@@ -23,6 +24,7 @@ __all__ = [
     "StepStatus",
     "__version__",
     "simulate",
+    "simulate_many",
     "solve_lyapunov",
     "zoh",
 ]

@@ -249,3 +249,154 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     out = _core.simulate_state_feedback(ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr,
                                         every, max_abs)
     return SimulationResult(**common, **out)
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Many runs of :func:`simulate_many`, stacked along the first axis (one row per case).
+
+    Attributes
+    ----------
+    t : (N,) time grid shared by all cases
+    signals : dict of name -> (cases, N) or (cases, N, k) arrays, the signals asked for
+    effort : (cases,) :math:`\\int u^2 dt` over the run
+    peak_abs_u : (cases,) max |u|
+    final_abs_e : (cases,) ‖e‖ at the last step
+    rms_e : (cases,) root mean square of ‖e‖ over the steps
+
+    Each signal is also an attribute: ``res.u`` is ``res.signals["u"]``.
+    """
+
+    t: np.ndarray
+    signals: dict
+    effort: np.ndarray
+    peak_abs_u: np.ndarray
+    final_abs_e: np.ndarray
+    rms_e: np.ndarray
+    dt: float
+
+    @property
+    def n_cases(self) -> int:
+        return self.effort.shape[0]
+
+    def __getattr__(self, name):
+        signals = self.__dict__.get("signals", {})
+        if name in signals:
+            return signals[name]
+        raise AttributeError(f"{type(self).__name__} has no attribute or signal {name!r} "
+                             f"(signals recorded: {sorted(signals)})")
+
+
+def _per_case(name, value, t, cases):
+    """A signal for every case: shared (number, (N,) array, callable) or per case ((cases, N))."""
+    if not callable(value):
+        arr = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
+        if arr.ndim == 2:
+            if arr.shape != (cases, t.shape[0]):
+                raise InvalidParameterError(
+                    f"{name}: per-case samples must have shape ({cases}, {t.shape[0]}), "
+                    f"got {arr.shape}")
+            rows = [_arrays.signal(f"{name}[{i}]", arr[i], t) for i in range(cases)]
+            return np.ascontiguousarray(np.stack(rows))
+    one = _arrays.signal(name, value, t)
+    return np.ascontiguousarray(np.broadcast_to(one, (cases, t.shape[0])))
+
+
+def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1,
+                  signals=("u", "e"), allow_nonminimum_phase=False, max_abs=np.inf) -> BatchResult:
+    """Run many closed loops at once, across threads in C++.
+
+    Parameters
+    ----------
+    plants : LinearPlant or sequence of LinearPlant
+        One plant for all cases, or one per case (e.g. a Monte-Carlo draw of uncertain plants).
+    controllers : controller or sequence of controllers
+        One per case, distinct objects of one type and order (e.g. a sweep over the tube or
+        the gains); a single controller is cloned for every plant. Each is reset first and
+        left in its final state, as by :func:`simulate`.
+    r, d : float, array (N,), callable, or array (cases, N)
+        Shared by all cases, or one row per case.
+    t_final : float
+        Horizon [s]; all controllers must share one ``dt``.
+    tube : None or (lower, upper)
+        Per-step band, each shared or per case as ``r``.
+    n_threads : int
+        Worker threads (0: all hardware threads). Results do not depend on it.
+    signals : sequence of str
+        Signals to keep, as named in :class:`SimulationResult` / :class:`OutputFeedbackResult`
+        (``()`` keeps only the metrics, for large studies).
+    allow_nonminimum_phase, max_abs
+        As for :func:`simulate`.
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    InvalidParameterError, SimulationError
+        As :func:`simulate`; the message names the case.
+    """
+    import copy
+
+    if isinstance(controllers, (StateFeedbackTMRAC, OutputFeedbackTMRAC)):
+        if isinstance(plants, LinearPlant):
+            plants = [plants]
+        controllers = [controllers] + [copy.deepcopy(controllers) for _ in range(len(plants) - 1)]
+    controllers = list(controllers)
+    if not controllers:
+        raise InvalidParameterError("controllers: need at least one")
+    cases = len(controllers)
+    plants = [plants] * cases if isinstance(plants, LinearPlant) else list(plants)
+    if len(plants) != cases:
+        raise InvalidParameterError(f"plants: got {len(plants)} plants for {cases} controllers")
+    kind = type(controllers[0])
+    if not isinstance(controllers[0], (StateFeedbackTMRAC, OutputFeedbackTMRAC)) or \
+            any(type(c) is not kind for c in controllers):
+        raise InvalidParameterError("controllers: all must be tmrac controllers of one type")
+    for i, (p, c) in enumerate(zip(plants, controllers)):
+        if not isinstance(p, LinearPlant):
+            raise InvalidParameterError(f"plants: case {i} is a {type(p).__name__}, "
+                                        "not a tmrac.LinearPlant")
+        if p.order != c.order:
+            raise InvalidParameterError(f"plants: case {i} has order {p.order}, its controller "
+                                        f"{c.order}")
+        if c.dt != controllers[0].dt:
+            raise InvalidParameterError("controllers: all must share one dt")
+        if tube is not None and not c.tube_enabled:
+            raise InvalidParameterError(f"tube: case {i} is a classical controller")
+    output = kind is OutputFeedbackTMRAC
+    if output and any(p.c is None for p in plants):
+        raise InvalidParameterError("plants: output feedback needs plants with an output c")
+    if isinstance(n_threads, bool) or not isinstance(n_threads, (int, np.integer)) or n_threads < 0:
+        raise InvalidParameterError(f"n_threads: must be an integer >= 0, got {n_threads!r}")
+    if isinstance(signals, str):
+        raise InvalidParameterError("signals: expected a sequence of names, got one string")
+    max_abs = _arrays.scalar("max_abs", max_abs)
+    if not max_abs > 0:
+        raise InvalidParameterError(f"max_abs: must be > 0 (inf for no limit), got {max_abs}")
+
+    dt = controllers[0].dt
+    n_steps = _steps(t_final, dt)
+    t = np.arange(n_steps) * dt
+    R = _per_case("r", r, t, cases)
+    D = _per_case("d", d, t, cases)
+    none = np.zeros((0, 0))
+    if tube is not None:
+        try:
+            lo, hi = tube
+        except (TypeError, ValueError) as exc:
+            raise InvalidParameterError("tube: expected (lower, upper)") from exc
+        LO, HI = _per_case("tube lower", lo, t, cases), _per_case("tube upper", hi, t, cases)
+        if np.any(LO > HI):
+            i, k = np.argwhere(LO > HI)[0]
+            raise InvalidParameterError(f"tube: lower > upper in case {i} at step {k}")
+    else:
+        LO = HI = none
+    call = _core.simulate_many_output_feedback if output else _core.simulate_many_state_feedback
+    out = call(controllers, [p.A for p in plants], [p.b for p in plants],
+               [p.c if p.c is not None else np.zeros(0) for p in plants],
+               [p.x0 for p in plants], R, LO, HI, D, list(signals), int(n_threads),
+               bool(allow_nonminimum_phase), max_abs)
+    metrics = {k: out.pop(k) for k in ("effort", "peak_abs_u", "final_abs_e", "rms_e")}
+    return BatchResult(t=t, signals=out, dt=dt, **metrics)

@@ -15,11 +15,13 @@ namespace tmrac {
 class InvalidParameter : public std::invalid_argument {
  public:
   InvalidParameter(const std::string& parameter, const std::string& reason)
-      : std::invalid_argument(parameter + ": " + reason), parameter_(parameter) {}
+      : std::invalid_argument(parameter + ": " + reason), parameter_(parameter), reason_(reason) {}
   const std::string& parameter() const noexcept { return parameter_; }
+  const std::string& reason() const noexcept { return reason_; }
 
  private:
   std::string parameter_;
+  std::string reason_;
 };
 
 namespace check {

@@ -21,12 +21,16 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 //! The loop produced a non-finite sample; `step()` tells where.
 class SimulationError : public std::runtime_error {
  public:
-  SimulationError(Eigen::Index step, const std::string& what)
-      : std::runtime_error("step " + std::to_string(step) + ": " + what), step_(step) {}
+  SimulationError(Eigen::Index step, const std::string& reason)
+      : std::runtime_error("step " + std::to_string(step) + ": " + reason),
+        step_(step),
+        reason_(reason) {}
   Eigen::Index step() const noexcept { return step_; }
+  const std::string& reason() const noexcept { return reason_; }
 
  private:
   Eigen::Index step_;
+  std::string reason_;
 };
 
 //! Row k holds the values at t_k = k h, before the update of step k.

@@ -7,6 +7,7 @@
 #include "tmrac/errors.hpp"
 #include "tmrac/lyapunov.hpp"
 #include "tmrac/output_feedback.hpp"
+#include "tmrac/parallel.hpp"
 #include "tmrac/plant.hpp"
 #include "tmrac/projection.hpp"
 #include "tmrac/reference_model.hpp"
