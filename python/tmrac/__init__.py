@@ -5,6 +5,7 @@ a thin numpy layer over them.
 """
 
 from ._core import InvalidParameterError, SimulationError, StepStatus, solve_lyapunov, zoh
+from . import interop
 from ._version import __version__
 from .controllers import BadSampleError, OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant, ReferenceModel
@@ -23,6 +24,7 @@ __all__ = [
     "StateFeedbackTMRAC",
     "StepStatus",
     "__version__",
+    "interop",
     "simulate",
     "simulate_many",
     "solve_lyapunov",

@@ -6,7 +6,7 @@ import numpy as np
 
 from . import _arrays, _core
 from ._core import InvalidParameterError, StepStatus
-from .models import ReferenceModel
+from .models import ReferenceModel, coerce_reference
 
 
 def _tube(tube):
@@ -155,7 +155,7 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
 
     Parameters
     ----------
-    reference : ReferenceModel
+    reference : ReferenceModel, control.StateSpace or control.TransferFunction
         :math:`(A_r, b_r)`.
     dt : float
         Controller step :math:`h` [s], > 0.
@@ -204,10 +204,11 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
 
     def __init__(self, reference, dt, tube, gamma_i, gamma_p=0.0, gamma_c=1.0, eps=0.5, Q=None,
                  theta0=None, theta_c0=0.0, sign=1, xr0=None, strict=False):
-        if not isinstance(reference, ReferenceModel):
+        if type(reference).__name__ == "TransferFunction":
             raise InvalidParameterError(
-                f"reference: expected a tmrac.ReferenceModel, got {type(reference).__name__}"
-            )
+                "reference: state feedback compares states, and a transfer function fixes no "
+                "state coordinates; give a control.StateSpace or a tmrac.ReferenceModel")
+        reference = coerce_reference(reference, need_output=False)
         n = reference.order
         empty = np.zeros(0)
         super().__init__(
@@ -270,10 +271,7 @@ class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
 
     def __init__(self, reference, order, lam, dt, tube, gamma_i, gamma_p=0.0, gamma_c=1.0,
                  eps=0.5, theta0=None, theta_c0=0.0, sign=1, xr0=None, strict=False):
-        if not isinstance(reference, ReferenceModel):
-            raise InvalidParameterError(
-                f"reference: expected a tmrac.ReferenceModel, got {type(reference).__name__}"
-            )
+        reference = coerce_reference(reference)
         if reference.c is None:
             raise InvalidParameterError("reference: output feedback needs a reference model "
                                         "with an output c (see ReferenceModel.from_transfer_function)")

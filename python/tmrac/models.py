@@ -13,6 +13,33 @@ def _tf(num, den):
     return num, den
 
 
+def coerce_reference(obj, name="reference", need_output=True):
+    """A ReferenceModel, or one made from a python-control StateSpace/TransferFunction."""
+    if isinstance(obj, ReferenceModel):
+        return obj
+    from . import interop
+
+    if interop.is_control_model(obj):
+        return ReferenceModel(*interop.siso_state_space(obj, name, need_output))
+    raise _core.InvalidParameterError(
+        f"{name}: expected a tmrac.ReferenceModel or a control.StateSpace/TransferFunction, "
+        f"got {type(obj).__name__}")
+
+
+def coerce_plant(obj, name="plant", need_output=True):
+    """A LinearPlant, or one made from a python-control StateSpace/TransferFunction (x0 = 0)."""
+    if isinstance(obj, LinearPlant):
+        return obj
+    from . import interop
+
+    if interop.is_control_model(obj):
+        A, b, c = interop.siso_state_space(obj, name, need_output)
+        return LinearPlant(A, b, c=c)
+    raise _core.InvalidParameterError(
+        f"{name}: expected a tmrac.LinearPlant or a control.StateSpace/TransferFunction, "
+        f"got {type(obj).__name__}")
+
+
 class ReferenceModel:
     r"""Reference model :math:`\dot x_r = A_r x_r + b_r u_r`, :math:`y_r = c_r^T x_r`, :math:`A_r` Hurwitz.
 
@@ -47,6 +74,13 @@ class ReferenceModel:
         """
         A, b, c = _core.realize(*_tf(num, den))
         return cls(A, b, c)
+
+    @classmethod
+    def from_control(cls, sys):
+        """From a continuous-time SISO ``control.StateSpace`` or ``control.TransferFunction``."""
+        from . import interop
+
+        return cls(*interop.siso_state_space(sys, "sys"))
 
     def transfer_function(self):
         """``(num, den)`` of :math:`c_r^T (sI - A_r)^{-1} b_r`, den monic."""
@@ -94,6 +128,15 @@ class LinearPlant:
         """Plant :math:`y = num(s)/den(s)\,(u + d)`, strictly proper, realised in controllable
         canonical form (state ``x0``, default zero)."""
         A, b, c = _core.realize(*_tf(num, den))
+        return cls(A, b, x0=x0, c=c)
+
+    @classmethod
+    def from_control(cls, sys, x0=None):
+        """From a continuous-time SISO ``control.StateSpace`` (its A, B, C; D must be 0) or
+        ``control.TransferFunction`` (realised as :meth:`from_transfer_function` does)."""
+        from . import interop
+
+        A, b, c = interop.siso_state_space(sys, "sys")
         return cls(A, b, x0=x0, c=c)
 
     def transfer_function(self):

@@ -9,7 +9,7 @@ import numpy as np
 from . import _arrays, _core
 from ._core import InvalidParameterError
 from .controllers import OutputFeedbackTMRAC, StateFeedbackTMRAC
-from .models import LinearPlant
+from .models import LinearPlant, coerce_plant
 
 
 @dataclass(frozen=True)
@@ -136,6 +136,15 @@ class OutputFeedbackResult:
         }
 
 
+def _reject_transfer_function(obj, name):
+    from . import interop
+
+    if interop.is_control_model(obj) and type(obj).__name__ == "TransferFunction":
+        raise InvalidParameterError(
+            f"{name}: state feedback compares states, and a transfer function fixes no state "
+            "coordinates; give a control.StateSpace or a tmrac model")
+
+
 def _steps(t_final, dt):
     t_final = _arrays.scalar("t_final", t_final)
     if not np.isfinite(t_final) or t_final <= 0:
@@ -156,7 +165,7 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
 
     Parameters
     ----------
-    plant : LinearPlant
+    plant : LinearPlant, control.StateSpace or control.TransferFunction
         For output feedback it needs an output ``c`` (``LinearPlant.from_transfer_function``),
         relative degree one, a minimum-phase numerator, and ``sign(k_p/k_r)`` equal to the
         controller's ``sign``.
@@ -197,8 +206,9 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     max_abs = _arrays.scalar("max_abs", max_abs)
     if not max_abs > 0:
         raise InvalidParameterError(f"max_abs: must be > 0 (inf for no limit), got {max_abs}")
-    if not isinstance(plant, LinearPlant):
-        raise InvalidParameterError(f"plant: expected a tmrac.LinearPlant, got {type(plant).__name__}")
+    if isinstance(ctrl, StateFeedbackTMRAC):
+        _reject_transfer_function(plant, "plant")
+    plant = coerce_plant(plant, need_output=not isinstance(ctrl, StateFeedbackTMRAC))
     if not isinstance(ctrl, (StateFeedbackTMRAC, OutputFeedbackTMRAC)):
         raise InvalidParameterError(
             "ctrl: expected a tmrac.StateFeedbackTMRAC or tmrac.OutputFeedbackTMRAC, "
@@ -340,14 +350,20 @@ def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1
     import copy
 
     if isinstance(controllers, (StateFeedbackTMRAC, OutputFeedbackTMRAC)):
-        if isinstance(plants, LinearPlant):
+        if isinstance(plants, LinearPlant) or hasattr(plants, "ninputs"):
             plants = [plants]
         controllers = [controllers] + [copy.deepcopy(controllers) for _ in range(len(plants) - 1)]
     controllers = list(controllers)
     if not controllers:
         raise InvalidParameterError("controllers: need at least one")
     cases = len(controllers)
-    plants = [plants] * cases if isinstance(plants, LinearPlant) else list(plants)
+    if isinstance(plants, LinearPlant) or hasattr(plants, "ninputs"):
+        plants = [plants] * cases
+    if isinstance(controllers[0], StateFeedbackTMRAC):
+        for i, p in enumerate(plants):
+            _reject_transfer_function(p, f"plants[{i}]")
+    need_output = not isinstance(controllers[0], StateFeedbackTMRAC)
+    plants = [coerce_plant(p, f"plants[{i}]", need_output) for i, p in enumerate(plants)]
     if len(plants) != cases:
         raise InvalidParameterError(f"plants: got {len(plants)} plants for {cases} controllers")
     kind = type(controllers[0])
@@ -355,9 +371,6 @@ def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1
             any(type(c) is not kind for c in controllers):
         raise InvalidParameterError("controllers: all must be tmrac controllers of one type")
     for i, (p, c) in enumerate(zip(plants, controllers)):
-        if not isinstance(p, LinearPlant):
-            raise InvalidParameterError(f"plants: case {i} is a {type(p).__name__}, "
-                                        "not a tmrac.LinearPlant")
         if p.order != c.order:
             raise InvalidParameterError(f"plants: case {i} has order {p.order}, its controller "
                                         f"{c.order}")

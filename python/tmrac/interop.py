@@ -1,0 +1,116 @@
+"""Bridge to python-control: its models in, tmrac controllers out as discrete-time I/O systems.
+
+python-control is optional; this module imports it only when used.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+from ._core import InvalidParameterError, zoh
+from .controllers import OutputFeedbackTMRAC, StateFeedbackTMRAC
+
+
+def _is_control(obj, kind):
+    mod = type(obj).__module__ or ""
+    return mod.split(".")[0] == "control" and type(obj).__name__ == kind
+
+
+def is_control_model(obj) -> bool:
+    """Whether obj is a python-control ``StateSpace`` or ``TransferFunction``."""
+    return _is_control(obj, "StateSpace") or _is_control(obj, "TransferFunction")
+
+
+def siso_state_space(sys, name, need_output=True):
+    """(A, b, c) of a continuous-time, strictly proper SISO python-control model.
+
+    With ``need_output=False`` (state feedback: only A and b matter) any output count is
+    accepted and c is None unless there is exactly one output.
+    """
+    if not is_control_model(sys):
+        raise InvalidParameterError(f"{name}: expected a control.StateSpace or "
+                                    f"control.TransferFunction, got {type(sys).__name__}")
+    if not need_output and _is_control(sys, "StateSpace") and sys.ninputs == 1:
+        if sys.dt not in (0, None):
+            raise InvalidParameterError(f"{name}: must be continuous-time (dt = 0), has dt = {sys.dt}")
+        A, B, C = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C))
+        return A, B[:, 0], (C[0, :] if C.shape[0] == 1 and not np.any(sys.D) else None)
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise InvalidParameterError(f"{name}: must be SISO, has {sys.ninputs} inputs and "
+                                    f"{sys.noutputs} outputs")
+    if sys.dt not in (0, None):
+        raise InvalidParameterError(f"{name}: must be continuous-time (dt = 0), has dt = {sys.dt}")
+    if _is_control(sys, "TransferFunction"):
+        from ._core import realize
+
+        num = np.atleast_1d(np.asarray(sys.num[0][0], dtype=float))
+        den = np.atleast_1d(np.asarray(sys.den[0][0], dtype=float))
+        return realize(num, den)
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    if np.any(D != 0):
+        raise InvalidParameterError(f"{name}: must be strictly proper (D = 0), has D = {D.ravel()}")
+    return A, B[:, 0], C[0, :]
+
+
+def to_control(ctrl, name="tmrac"):
+    """The controller as a discrete-time ``control.NonlinearIOSystem`` with ``dt = ctrl.dt``.
+
+    Inputs: the measured state ``x[0..n-1]`` (state feedback) or ``y`` (output feedback),
+    then ``r``. Output: ``u``. States: the controller's adapted state
+    ``[xr, theta_i, theta_c, x1, x2, u_last]``, starting from its current state. The
+    system steps a private copy of ``ctrl``, which is left untouched; interconnected with a
+    plant discretised by ZOH at the same ``dt``, python-control's ``input_output_response``
+    reproduces :func:`tmrac.simulate`.
+    """
+    import control
+
+    if not isinstance(ctrl, (StateFeedbackTMRAC, OutputFeedbackTMRAC)):
+        raise InvalidParameterError(f"ctrl: expected a tmrac controller, got {type(ctrl).__name__}")
+    work = copy.deepcopy(ctrl)
+    xr, theta_i, theta_c, x1, x2, u, lower, upper = ctrl._get_state()
+    sizes = [xr.size, theta_i.size, 1, x1.size, x2.size, 1]
+    cuts = np.cumsum(sizes)[:-1]
+    x_init = np.concatenate([xr, theta_i, [theta_c], x1, x2, [u]])
+    output = isinstance(ctrl, OutputFeedbackTMRAC)
+    n = ctrl.order
+
+    def load(state):
+        a, b, c, d, e, f = np.split(np.asarray(state, dtype=float), cuts)
+        work._set_state(xr=a, theta_i=b, theta_c=float(c[0]), x1=d, x2=e, u=float(f[0]),
+                        lower=lower, upper=upper)
+
+    def apply(inputs):
+        inputs = np.asarray(inputs, dtype=float)
+        meas, r = (inputs[0], inputs[1]) if output else (inputs[:n], inputs[n])
+        return work.step(meas, float(r))
+
+    def updfcn(t, state, inputs, params):
+        load(state)
+        apply(inputs)
+        a, b, c, d, e, f, *_ = work._get_state()
+        return np.concatenate([a, b, [c], d, e, [f]])
+
+    def outfcn(t, state, inputs, params):
+        load(state)
+        return np.array([apply(inputs)])
+
+    measured = ["y"] if output else [f"x[{i}]" for i in range(n)]
+    return control.nlsys(updfcn, outfcn, inputs=measured + ["r"], outputs=["u"],
+                         states=x_init.size, dt=ctrl.dt, name=name, params={}), x_init
+
+
+def plant_to_control(plant, dt, name="plant"):
+    """A :class:`tmrac.LinearPlant` as python-control's discrete ``StateSpace`` (exact ZOH at dt).
+
+    Inputs ``u``; outputs the state (state feedback) or ``y = c^T x`` when the plant has ``c``.
+    """
+    import control
+
+    Phi, Gamma = zoh(plant.A, plant.b, dt)
+    n = plant.order
+    C = np.eye(n) if plant.c is None else plant.c[None, :]
+    outputs = [f"x[{i}]" for i in range(n)] if plant.c is None else ["y"]
+    return control.ss(Phi, Gamma[:, None], C, np.zeros((C.shape[0], 1)), dt=dt, name=name,
+                      inputs=["u"], outputs=outputs)
