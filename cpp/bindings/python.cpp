@@ -81,69 +81,6 @@ tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs) {
   return o;
 }
 
-py::dict simulate_state_feedback(SF& ctrl, const MatrixXd& A, const VectorXd& b,
-                                 const VectorXd& x0, const CRefV& r, const CRefV& lower,
-                                 const CRefV& upper, const CRefV& d, Eigen::Index record_every,
-                                 double max_abs) {
-  tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0);
-  const auto opt = options(record_every, max_abs);
-  const Eigen::Index steps = tmrac::recorded_rows(r.size(), opt), n = ctrl.order();
-  py::dict out;
-  auto mat = [&](const char* name, Eigen::Index cols) {
-    auto a = rows(steps, cols);
-    out[name] = a;
-    return a;
-  };
-  auto vec = [&](const char* name) {
-    py::array_t<double> a(static_cast<py::ssize_t>(steps));
-    out[name] = a;
-    return a;
-  };
-  auto x = mat("x", n), xr = mat("xr", n), e = mat("e", n), lo = mat("xr_lower", n),
-       hi = mat("xr_upper", n), omega = mat("omega", n + 1), theta = mat("theta", n + 1);
-  auto u = vec("u"), ua = vec("ua"), uc = vec("uc"), S = vec("S"), theta_c = vec("theta_c");
-  tmrac::StateFeedbackRecord rec{map(x),     map(xr),    map(e),       map(lo),
-                                 map(hi),    map(omega), map(theta),   map_vec(u),
-                                 map_vec(ua), map_vec(uc), map_vec(S), map_vec(theta_c)};
-  {
-    py::gil_scoped_release release;
-    run_fixed(ctrl, plant, r, lower, upper, d, rec, opt);
-  }
-  return out;
-}
-
-py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b,
-                                  const VectorXd& c, const VectorXd& x0, const CRefV& r,
-                                  const CRefV& lower, const CRefV& upper, const CRefV& d,
-                                  bool allow_nonminimum_phase, Eigen::Index record_every,
-                                  double max_abs) {
-  tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0, c);
-  const auto opt = options(record_every, max_abs);
-  const Eigen::Index steps = tmrac::recorded_rows(r.size(), opt), n = ctrl.order();
-  py::dict out;
-  auto mat = [&](const char* name, Eigen::Index cols) {
-    auto a = rows(steps, cols);
-    out[name] = a;
-    return a;
-  };
-  auto vec = [&](const char* name) {
-    py::array_t<double> a(static_cast<py::ssize_t>(steps));
-    out[name] = a;
-    return a;
-  };
-  auto x = mat("x", n), omega = mat("omega", 2 * n), theta = mat("theta", 2 * n);
-  auto y = vec("y"), yr = vec("yr"), e = vec("e"), lo = vec("yr_lower"), hi = vec("yr_upper"),
-       u = vec("u"), ua = vec("ua"), uc = vec("uc"), theta_c = vec("theta_c");
-  tmrac::OutputFeedbackRecord rec{map(x),       map(omega),  map(theta),  map_vec(y),
-                                  map_vec(yr),  map_vec(e),  map_vec(lo), map_vec(hi),
-                                  map_vec(u),   map_vec(ua), map_vec(uc), map_vec(theta_c)};
-  {
-    py::gil_scoped_release release;
-    run_fixed(ctrl, plant, r, lower, upper, d, rec, allow_nonminimum_phase, opt);
-  }
-  return out;
-}
-
 // ---- many runs across threads -------------------------------------------------
 
 using CRefRM = Eigen::Ref<const tmrac::RowMatrix>;
@@ -264,6 +201,81 @@ py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<Matrix
   out["final_abs_e"] = final_e;
   out["rms_e"] = rms_e;
   return out;
+}
+
+//! Numpy arrays for the signals wanted (all when `signals` is empty), and
+//! empty Maps, which simulate() skips, for the rest.
+struct Outputs {
+  py::dict arrays;
+  std::vector<std::string> wanted;
+  Eigen::Index rows;
+
+  bool wants(const char* name) const {
+    return wanted.empty() || std::find(wanted.begin(), wanted.end(), name) != wanted.end();
+  }
+  Eigen::Map<tmrac::RowMatrix> mat(const char* name, Eigen::Index cols) {
+    if (!wants(name)) return {nullptr, 0, cols};
+    auto a = py::array_t<double>({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(cols)});
+    arrays[name] = a;
+    return {a.mutable_data(), rows, cols};
+  }
+  Eigen::Map<VectorXd> vec(const char* name) {
+    if (!wants(name)) return {nullptr, 0};
+    py::array_t<double> a(static_cast<py::ssize_t>(rows));
+    arrays[name] = a;
+    return {a.mutable_data(), rows};
+  }
+};
+
+void check_signal_names(const std::vector<std::string>& signals,
+                        const std::vector<SignalSpec>& specs) {
+  for (const auto& name : signals) {
+    if (std::none_of(specs.begin(), specs.end(),
+                     [&](const SignalSpec& s) { return name == s.name; })) {
+      throw tmrac::InvalidParameter("signals", "unknown signal '" + name + "'");
+    }
+  }
+}
+
+py::dict simulate_state_feedback(SF& ctrl, const MatrixXd& A, const VectorXd& b,
+                                 const VectorXd& x0, const CRefV& r, const CRefV& lower,
+                                 const CRefV& upper, const CRefV& d, Eigen::Index record_every,
+                                 double max_abs, const std::vector<std::string>& signals) {
+  check_signal_names(signals, kStateFeedbackSignals);
+  tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0);
+  const auto opt = options(record_every, max_abs);
+  const Eigen::Index n = ctrl.order();
+  Outputs o{py::dict(), signals, tmrac::recorded_rows(r.size(), opt)};
+  tmrac::StateFeedbackRecord rec{
+      o.mat("x", n),         o.mat("xr", n),         o.mat("e", n),     o.mat("xr_lower", n),
+      o.mat("xr_upper", n),  o.mat("omega", n + 1),  o.mat("theta", n + 1), o.vec("u"),
+      o.vec("ua"),           o.vec("uc"),            o.vec("S"),        o.vec("theta_c")};
+  {
+    py::gil_scoped_release release;
+    run_fixed(ctrl, plant, r, lower, upper, d, rec, opt);
+  }
+  return o.arrays;
+}
+
+py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b,
+                                  const VectorXd& c, const VectorXd& x0, const CRefV& r,
+                                  const CRefV& lower, const CRefV& upper, const CRefV& d,
+                                  bool allow_nonminimum_phase, Eigen::Index record_every,
+                                  double max_abs, const std::vector<std::string>& signals) {
+  check_signal_names(signals, kOutputFeedbackSignals);
+  tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0, c);
+  const auto opt = options(record_every, max_abs);
+  const Eigen::Index n = ctrl.order();
+  Outputs o{py::dict(), signals, tmrac::recorded_rows(r.size(), opt)};
+  tmrac::OutputFeedbackRecord rec{
+      o.mat("x", n),      o.mat("omega", 2 * n), o.mat("theta", 2 * n), o.vec("y"),
+      o.vec("yr"),        o.vec("e"),            o.vec("yr_lower"),     o.vec("yr_upper"),
+      o.vec("u"),         o.vec("ua"),           o.vec("uc"),           o.vec("theta_c")};
+  {
+    py::gil_scoped_release release;
+    run_fixed(ctrl, plant, r, lower, upper, d, rec, allow_nonminimum_phase, opt);
+  }
+  return o.arrays;
 }
 
 py::tuple get_state(const tmrac::ControllerState& s) {
@@ -497,7 +509,7 @@ PYBIND11_MODULE(_core, m) {
   m.def("simulate_output_feedback", &simulate_output_feedback, py::arg("ctrl"), py::arg("A"),
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
         py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
-        py::arg("record_every"), py::arg("max_abs"));
+        py::arg("record_every"), py::arg("max_abs"), py::arg("signals"));
 
   m.def("simulate_many_state_feedback", &simulate_many<SF>, py::arg("ctrls"), py::arg("A"),
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
@@ -510,5 +522,5 @@ PYBIND11_MODULE(_core, m) {
 
   m.def("simulate_state_feedback", &simulate_state_feedback, py::arg("ctrl"), py::arg("A"),
         py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"), py::arg("upper"),
-        py::arg("d"), py::arg("record_every"), py::arg("max_abs"));
+        py::arg("d"), py::arg("record_every"), py::arg("max_abs"), py::arg("signals"));
 }

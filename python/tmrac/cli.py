@@ -161,7 +161,8 @@ def _cmd_example(args):
     for base, cmp in items:
         written += write_result(cmp.tube, args.outdir, base + "_tube")
         written += write_result(cmp.classical, args.outdir, base + "_classical")
-    _progress(args, f"{args.command}: done in {time.perf_counter() - start:.2f} s")
+    _progress(args, f"{args.command}: done in {time.perf_counter() - start:.2f} s "
+                    "(runs, figures and data)")
     _report(written)
     return 0
 

@@ -574,8 +574,21 @@ def load_config(path) -> Config:
 def parse_config(text, source="<string>") -> Config:
     """Parse a TOML run description.
 
-    Tables
-    ------
+    Parameters
+    ----------
+    text : str
+        The TOML text.
+    source : str
+        Where it came from (kept as ``Config.source``).
+
+    Returns
+    -------
+    Config
+
+    Notes
+    -----
+    The tables and their keys:
+
     ``[plant]``
         ``A`` (matrix), ``b`` (vector), optional ``c`` (needed for output feedback) and
         ``x0``; or ``num``, ``den`` (transfer function, strictly proper, realised in

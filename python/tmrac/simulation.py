@@ -155,8 +155,26 @@ def _steps(t_final, dt):
     return n
 
 
+_SF_SIGNALS = ("x", "xr", "e", "xr_lower", "xr_upper", "omega", "theta", "u", "ua", "uc", "S",
+               "theta_c")
+_OF_SIGNALS = ("x", "omega", "theta", "y", "yr", "e", "yr_lower", "yr_upper", "u", "ua", "uc",
+               "theta_c")
+
+
+def _signal_list(signals, known):
+    if signals is None:
+        return []
+    if isinstance(signals, str):
+        raise InvalidParameterError("signals: expected a sequence of names, got one string")
+    signals = list(signals)
+    unknown = [s for s in signals if s not in known]
+    if unknown or not signals:
+        raise InvalidParameterError(f"signals: unknown {unknown} or empty; known: {list(known)}")
+    return signals
+
+
 def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=False,
-             record_every=1, max_abs=np.inf):
+             record_every=1, max_abs=np.inf, signals=None):
     """Run plant and controller in closed loop for ``N = round(t_final / dt)`` steps.
 
     Both start from their initial states (the controller is reset first); the
@@ -187,6 +205,9 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     max_abs : float
         Stop with :class:`SimulationError` once ``|u|`` or any plant state (or ``|y|``)
         exceeds it; default ``inf`` (only non-finite values stop the run).
+    signals : sequence of str, optional
+        Record only these signals (names as in the result); the others are ``None``.
+        Default: all.
 
     Returns
     -------
@@ -250,15 +271,17 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
                 "plant: output feedback needs a plant with an output c "
                 "(see LinearPlant.from_transfer_function)"
             )
+        names = _signal_list(signals, _OF_SIGNALS)
         out = _core.simulate_output_feedback(ctrl, plant.A, plant.b, plant.c, plant.x0, r_arr,
                                              *band, d_arr, bool(allow_nonminimum_phase),
-                                             every, max_abs)
-        return OutputFeedbackResult(**common, **out)
+                                             every, max_abs, names)
+        return OutputFeedbackResult(**common, **{k: out.get(k) for k in _OF_SIGNALS})
     if allow_nonminimum_phase:
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
+    names = _signal_list(signals, _SF_SIGNALS)
     out = _core.simulate_state_feedback(ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr,
-                                        every, max_abs)
-    return SimulationResult(**common, **out)
+                                        every, max_abs, names)
+    return SimulationResult(**common, **{k: out.get(k) for k in _SF_SIGNALS})
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ class SimulationError : public std::runtime_error {
 };
 
 //! Row k holds the values at t_k = k h, before the update of step k.
+//! A field left empty (a Map of size 0) is not recorded.
 //! Matrices are steps x n (x, xr, e, xr_lower, xr_upper) or steps x (n+1)
 //! (omega, theta); vectors have one entry per step.
 struct StateFeedbackRecord {
@@ -110,9 +111,10 @@ inline bool check_run_inputs(bool tube_enabled, const Eigen::Ref<const Eigen::Ve
   return banded;
 }
 
+//! A record field is either empty (not recorded) or rows x cols.
 template <class Record>
 void check_record(const Record& m, Eigen::Index rows, Eigen::Index cols, const char* name) {
-  check::shape(m, rows, cols, name);
+  if (m.size() != 0) check::shape(m, rows, cols, name);
 }
 
 }  // namespace detail
@@ -158,18 +160,18 @@ void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
     }
     if (k % every == 0) {
       const Eigen::Index j = k / every;
-      out.x.row(j) = x.transpose();
-      out.xr.row(j) = ctrl.xr().transpose();
-      out.e.row(j) = ctrl.e().transpose();
-      out.xr_lower.row(j) = edge_lo.state().transpose();
-      out.xr_upper.row(j) = edge_hi.state().transpose();
-      out.omega.row(j) = ctrl.omega().transpose();
-      out.theta.row(j) = ctrl.theta().transpose();
-      out.u(j) = u;
-      out.ua(j) = ctrl.ua();
-      out.uc(j) = ctrl.uc();
-      out.S(j) = ctrl.S();
-      out.theta_c(j) = ctrl.theta_c();
+      if (out.x.size()) out.x.row(j) = x.transpose();
+      if (out.xr.size()) out.xr.row(j) = ctrl.xr().transpose();
+      if (out.e.size()) out.e.row(j) = ctrl.e().transpose();
+      if (out.xr_lower.size()) out.xr_lower.row(j) = edge_lo.state().transpose();
+      if (out.xr_upper.size()) out.xr_upper.row(j) = edge_hi.state().transpose();
+      if (out.omega.size()) out.omega.row(j) = ctrl.omega().transpose();
+      if (out.theta.size()) out.theta.row(j) = ctrl.theta().transpose();
+      if (out.u.size()) out.u(j) = u;
+      if (out.ua.size()) out.ua(j) = ctrl.ua();
+      if (out.uc.size()) out.uc(j) = ctrl.uc();
+      if (out.S.size()) out.S(j) = ctrl.S();
+      if (out.theta_c.size()) out.theta_c(j) = ctrl.theta_c();
     }
     const Band& b = ctrl.band();
     edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
@@ -234,18 +236,18 @@ void simulate(LinearPlant<N>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
     }
     if (k % every == 0) {
       const Eigen::Index j = k / every;
-      out.x.row(j) = plant.state().transpose();
-      out.omega.row(j) = ctrl.omega().transpose();
-      out.theta.row(j) = ctrl.theta().transpose();
-      out.y(j) = y;
-      out.yr(j) = ctrl.yr();
-      out.e(j) = ctrl.e();
-      out.yr_lower(j) = c_r.dot(edge_lo.state());
-      out.yr_upper(j) = c_r.dot(edge_hi.state());
-      out.u(j) = u;
-      out.ua(j) = ctrl.ua();
-      out.uc(j) = ctrl.uc();
-      out.theta_c(j) = ctrl.theta_c();
+      if (out.x.size()) out.x.row(j) = plant.state().transpose();
+      if (out.omega.size()) out.omega.row(j) = ctrl.omega().transpose();
+      if (out.theta.size()) out.theta.row(j) = ctrl.theta().transpose();
+      if (out.y.size()) out.y(j) = y;
+      if (out.yr.size()) out.yr(j) = ctrl.yr();
+      if (out.e.size()) out.e(j) = ctrl.e();
+      if (out.yr_lower.size()) out.yr_lower(j) = c_r.dot(edge_lo.state());
+      if (out.yr_upper.size()) out.yr_upper(j) = c_r.dot(edge_hi.state());
+      if (out.u.size()) out.u(j) = u;
+      if (out.ua.size()) out.ua(j) = ctrl.ua();
+      if (out.uc.size()) out.uc(j) = ctrl.uc();
+      if (out.theta_c.size()) out.theta_c(j) = ctrl.theta_c();
     }
     const Band& b = ctrl.band();
     edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
