@@ -12,8 +12,8 @@ using tmrac::StateFeedbackParameters;
 
 namespace {
 
-constexpr double nan = std::numeric_limits<double>::quiet_NaN();
-constexpr double inf = std::numeric_limits<double>::infinity();
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 //! parameter() of the InvalidParameter thrown by f, or a marker.
 std::string thrown_parameter(const std::function<void()>& f) {
@@ -80,12 +80,11 @@ TEST_CASE("construction: non-Hurwitz A_r") {
   MatrixXd A(3, 3);  // eigenvalues -1 and +-i: marginal
   A << -1, 0, 0, 0, 0, 1, 0, -1, 0;
   CHECK(thrown_parameter([&] { tmrac::ReferenceModel(A, VectorXd::Ones(3)); }) == "A_r");
-  MatrixXd A_nan = MatrixXd::Constant(1, 1, nan);
+  MatrixXd A_nan = MatrixXd::Constant(1, 1, kNaN);
   CHECK(thrown_parameter([&] { tmrac::ReferenceModel(A_nan, VectorXd::Ones(1)); }) == "A_r");
-  CHECK(thrown_parameter([&] { tmrac::ReferenceModel(-MatrixXd::Identity(2, 3), VectorXd::Ones(2)); }) ==
-        "A_r");
-  CHECK(thrown_parameter([&] { tmrac::ReferenceModel(-MatrixXd::Identity(2, 2), VectorXd::Ones(3)); }) ==
-        "b_r");
+  const MatrixXd I23 = -MatrixXd::Identity(2, 3), I22 = -MatrixXd::Identity(2, 2);
+  CHECK(thrown_parameter([&] { tmrac::ReferenceModel(I23, VectorXd::Ones(2)); }) == "A_r");
+  CHECK(thrown_parameter([&] { tmrac::ReferenceModel(I22, VectorXd::Ones(3)); }) == "b_r");
 }
 
 TEST_CASE("construction: Q") {
@@ -99,7 +98,7 @@ TEST_CASE("construction: Q") {
   expect_rejected("Q", [](tt::Case& c) {  // wrong shape
     c.p.Q = MatrixXd::Identity(c.A_r.rows() + 1, c.A_r.rows() + 1);
   });
-  expect_rejected("Q", [](tt::Case& c) { c.p.Q(0, 0) = nan; });
+  expect_rejected("Q", [](tt::Case& c) { c.p.Q(0, 0) = kNaN; });
   // Not symmetric (its symmetric part is positive definite); n = 1 cannot be.
   tt::Case c = tt::three_state();
   c.p.Q(0, 1) += 0.3;
@@ -119,7 +118,7 @@ TEST_CASE("construction: gamma_i and gamma_p") {
     c.p.gamma_i = MatrixXd::Identity(c.A_r.rows() + 1, c.A_r.rows());
   });
   expect_rejected("gamma_i", [](tt::Case& c) { c.p.gamma_i.resize(0, 0); });
-  expect_rejected("gamma_i", [](tt::Case& c) { c.p.gamma_i(1, 1) = inf; });
+  expect_rejected("gamma_i", [](tt::Case& c) { c.p.gamma_i(1, 1) = kInf; });
   expect_rejected("gamma_p", [](tt::Case& c) { c.p.gamma_p = -c.p.gamma_p; });
   expect_rejected("gamma_p", [](tt::Case& c) {  // indefinite
     const auto m = c.A_r.rows() + 1;
@@ -134,9 +133,9 @@ TEST_CASE("construction: gamma_i and gamma_p") {
 
 TEST_CASE("construction: band, eps, gamma_c, dt, theta0, theta_c0, xr0, sign") {
   expect_rejected("tube", [](tt::Case& c) { c.p.band = {1.0, -1.0}; });
-  expect_rejected("tube", [](tt::Case& c) { c.p.band = {-1.0, nan}; });
-  expect_rejected("tube", [](tt::Case& c) { c.p.band = {-inf, 1.0}; });
-  for (double bad : {0.0, -0.5, nan, inf}) {
+  expect_rejected("tube", [](tt::Case& c) { c.p.band = {-1.0, kNaN}; });
+  expect_rejected("tube", [](tt::Case& c) { c.p.band = {-kInf, 1.0}; });
+  for (double bad : {0.0, -0.5, kNaN, kInf}) {
     INFO("value " << bad);
     expect_rejected("eps", [bad](tt::Case& c) { c.p.eps = bad; });
     expect_rejected("gamma_c", [bad](tt::Case& c) { c.p.gamma_c = bad; });
@@ -148,11 +147,11 @@ TEST_CASE("construction: band, eps, gamma_c, dt, theta0, theta_c0, xr0, sign") {
   }
   expect_rejected("theta0", [](tt::Case& c) {
     c.p.theta0 = VectorXd::Zero(c.A_r.rows() + 1);
-    c.p.theta0(0) = nan;
+    c.p.theta0(0) = kNaN;
   });
   expect_rejected("theta0", [](tt::Case& c) { c.p.theta0 = VectorXd::Zero(c.A_r.rows()); });
-  expect_rejected("theta_c0", [](tt::Case& c) { c.p.theta_c0 = nan; });
-  expect_rejected("xr0", [](tt::Case& c) { c.p.xr0 = VectorXd::Constant(c.A_r.rows(), nan); });
+  expect_rejected("theta_c0", [](tt::Case& c) { c.p.theta_c0 = kNaN; });
+  expect_rejected("xr0", [](tt::Case& c) { c.p.xr0 = VectorXd::Constant(c.A_r.rows(), kNaN); });
   expect_rejected("xr0", [](tt::Case& c) { c.p.xr0 = VectorXd::Zero(c.A_r.rows() + 1); });
   for (int bad : {0, 2, -2}) {
     INFO("sign " << bad);
@@ -165,9 +164,8 @@ TEST_CASE("construction: fixed-size instantiation given a wrong order") {
   const tt::Case c3 = tt::three_state();
   for (const std::string& p : {thrown_parameter(build<3>(c1)), thrown_parameter(build<1>(c3)),
                                thrown_parameter(build<2>(c3))}) {
-    // The reference model's order is what is wrong (its ZOH is built first,
-    // under the name "A"); accept either name, but it must be InvalidParameter.
-    CHECK((p == "A_r" || p == "A"));
+    // The reference model's order is what is wrong.
+    CHECK(p == "A_r");
   }
   CHECK(thrown_parameter([&] { tmrac::LinearPlant<1>(c3.A, c3.b, 1e-3); }) == "A");
   CHECK(thrown_parameter([&] { tmrac::LinearPlant<3>(c1.A, c1.b, 1e-3); }) == "A");

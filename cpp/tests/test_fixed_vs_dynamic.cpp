@@ -1,14 +1,16 @@
 // Fixed-size and dynamic instantiations must compute the same closed loop.
 //
-// Compared bitwise (exact equality). Both instantiations get their matrices
-// from the same dynamic-size setup code (zoh, solve_lyapunov, the gain
-// products) and the per-step arithmetic is a handful of dot products and
-// matrix-vector products of length <= 4, which Eigen evaluates in the same
-// order for either storage at these sizes. If a compiler or Eigen version
-// ever reassociates them differently, this test is where that shows, and
-// the right fix is a stated tolerance (1e-13 relative), not silence.
+// Criterion: per recorded signal, max_k |fixed_k - dynamic_k| <= 1e-13 *
+// max_k |dynamic_k| (relative to the signal's peak over the run; entry-wise
+// relative error is meaningless where u, u_c or theta cross zero).
+// Not exact: Eigen evaluates small matrix-vector products (Phi x, Gamma_p eta)
+// with a coefficient-wise kernel for fixed sizes and with GEMV for dynamic
+// ones, which round differently (measured: 3x3 products differ in ~30% of
+// random cases). The stable closed loop keeps that at ~1e-14 over 5000 steps.
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include "test_support.hpp"
@@ -37,12 +39,19 @@ Trace run(const tt::Case& c, int steps, double amplitude) {
   return t;
 }
 
-//! Index of the first entry that differs bitwise, or -1.
-long first_difference(const std::vector<double>& a, const std::vector<double>& b) {
-  if (a.size() != b.size()) return 0;
-  for (std::size_t i = 0; i < a.size(); ++i)
-    if (!tt::bitwise_equal(a[i], b[i])) return static_cast<long>(i);
-  return -1;
+constexpr double tol = 1e-13;
+
+//! max |a - b| / max |b|: the error relative to the signal's peak.
+double peak_relative_difference(const std::vector<double>& a, const std::vector<double>& b) {
+  REQUIRE(a.size() == b.size());
+  double diff = 0.0, peak = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    REQUIRE(std::isfinite(a[i]));
+    REQUIRE(std::isfinite(b[i]));
+    diff = std::max(diff, std::abs(a[i] - b[i]));
+    peak = std::max(peak, std::abs(b[i]));
+  }
+  return peak > 0.0 ? diff / peak : diff;
 }
 
 template <int N>
@@ -51,11 +60,11 @@ void compare(const tt::Case& c, double amplitude) {
   const Trace fixed = run<N>(c, steps, amplitude);
   const Trace dyn = run<Eigen::Dynamic>(c, steps, amplitude);
   CHECK(fixed.u.size() == static_cast<std::size_t>(steps));
-  CHECK(first_difference(fixed.u, dyn.u) == -1);
-  CHECK(first_difference(fixed.uc, dyn.uc) == -1);
-  CHECK(first_difference(fixed.theta_c, dyn.theta_c) == -1);
-  CHECK(first_difference(fixed.theta, dyn.theta) == -1);
-  CHECK(first_difference(fixed.x, dyn.x) == -1);
+  CHECK(peak_relative_difference(fixed.u, dyn.u) <= tol);
+  CHECK(peak_relative_difference(fixed.uc, dyn.uc) <= tol);
+  CHECK(peak_relative_difference(fixed.theta_c, dyn.theta_c) <= tol);
+  CHECK(peak_relative_difference(fixed.theta, dyn.theta) <= tol);
+  CHECK(peak_relative_difference(fixed.x, dyn.x) <= tol);
   // The run must exercise the tube (u_c both clamped and interior) and move
   // theta_c, or the comparison proves little.
   int clamped = 0, interior = 0;
@@ -72,8 +81,8 @@ TEST_CASE("fixed vs dynamic: Example 1, StateFeedbackTMRAC<1> + LinearPlant<1>")
   tt::Case classical = tt::example1();
   classical.p.tube = false;
   const Trace a = run<1>(classical, 2000, 3.0), b = run<Eigen::Dynamic>(classical, 2000, 3.0);
-  CHECK(first_difference(a.u, b.u) == -1);
-  CHECK(first_difference(a.theta, b.theta) == -1);
+  CHECK(peak_relative_difference(a.u, b.u) <= tol);
+  CHECK(peak_relative_difference(a.theta, b.theta) <= tol);
 }
 
 TEST_CASE("fixed vs dynamic: 3-state plant, full SPD gamma_i, StateFeedbackTMRAC<3>") {

@@ -33,12 +33,11 @@ class StateFeedbackTMRAC {
   using Parameters = StateFeedbackParameters;
 
   StateFeedbackTMRAC(const ReferenceModel& reference, const Parameters& p)
-      : n_(reference.order()),
+      : n_(checked_order(reference)),
         reference_(reference),
         ref_(reference.A, reference.b, p.dt),
         core_(n_ + 1, p),
         dt_(p.dt) {
-    check::order<N>(n_, "A_r");
     const Eigen::MatrixXd Q = p.Q.size() == 0 ? Eigen::MatrixXd::Identity(n_, n_) : p.Q;
     check::shape(Q, n_, n_, "Q");
     P_ = solve_lyapunov(reference.A, Q);
@@ -165,6 +164,11 @@ class StateFeedbackTMRAC {
  private:
   template <int>
   friend class StateFeedbackTMRAC;
+
+  static Eigen::Index checked_order(const ReferenceModel& reference) {
+    check::order<N>(reference.order(), "A_r");
+    return reference.order();
+  }
 
   Eigen::Index n_;
   ReferenceModel reference_;

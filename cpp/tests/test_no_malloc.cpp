@@ -1,0 +1,235 @@
+// The real-time path (step, advance, reset, set_band) must not allocate.
+// Built with EIGEN_RUNTIME_NO_MALLOC (CMakeLists.txt) as its own program.
+#ifndef EIGEN_RUNTIME_NO_MALLOC
+#error "test_no_malloc.cpp must be compiled with EIGEN_RUNTIME_NO_MALLOC"
+#endif
+
+#include <cstddef>
+#include <cstdlib>
+#include <new>
+
+namespace nm {
+void eigen_assert_failed(const char* expr, const char* file, int line) noexcept;
+}
+// Eigen reports a forbidden allocation through eigen_assert, which NDEBUG
+// (Release) compiles away and which otherwise aborts the run. Record
+// instead, so the guard works in every build type and failures are counted.
+#define eigen_assert(x) \
+  ((x) ? static_cast<void>(0) : ::nm::eigen_assert_failed(#x, __FILE__, __LINE__))
+
+#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
+#include <doctest/doctest.h>
+
+#include <limits>
+#include <string>
+
+#include "test_support.hpp"
+
+namespace nm {
+
+int eigen_failures = 0;
+std::string last_failure;  // assigned only outside the no-malloc region
+const char* last_expr = nullptr;
+bool counting_new = false;
+long new_calls = 0;
+
+void eigen_assert_failed(const char* expr, const char* /*file*/, int /*line*/) noexcept {
+  ++eigen_failures;
+  last_expr = expr;
+}
+
+void begin() {
+  eigen_failures = 0;
+  last_expr = nullptr;
+  new_calls = 0;
+  counting_new = true;
+  Eigen::internal::set_is_malloc_allowed(false);
+}
+
+void end() {
+  Eigen::internal::set_is_malloc_allowed(true);
+  counting_new = false;
+  last_failure = last_expr ? last_expr : "";
+}
+
+}  // namespace nm
+
+// Also count operator new, for allocations that bypass Eigen. (GCC 12
+// flags the replacement pair malloc/free as mismatched; it is the standard one.)
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
+void* operator new(std::size_t size) {
+  if (nm::counting_new) ++nm::new_calls;
+  if (void* p = std::malloc(size != 0 ? size : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+
+namespace {
+
+using Eigen::VectorXd;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+#define CHECK_NO_ALLOCATION()                                   \
+  do {                                                          \
+    INFO("last Eigen assertion: " << nm::last_failure);         \
+    CHECK(nm::eigen_failures == 0);                             \
+    CHECK(nm::new_calls == 0);                                  \
+  } while (0)
+
+double sink = 0.0;
+
+template <int N>
+void exercise(const tt::Case& c, bool tube) {
+  tt::Case cc = c;
+  cc.p.tube = tube;
+  tmrac::StateFeedbackTMRAC<N> ctrl(tmrac::ReferenceModel(cc.A_r, cc.b_r), cc.p);
+  tmrac::LinearPlant<N> plant(cc.A, cc.b, cc.p.dt);
+  const Eigen::Index n = ctrl.order();
+  double sum = 0.0;
+  int refused_accepted = 0, not_ok = 0;
+
+  nm::begin();
+  for (int k = 0; k < 3000; ++k) {
+    if (k % 1000 == 999) {
+      ctrl.reset();
+      plant.reset();
+    }
+    if (k % 50 == 0) {
+      const double lo = -1.0 + 0.001 * (k % 200), hi = lo + 1.5;
+      ctrl.set_band(lo, hi);
+      // Refused bands must not allocate either (nor be accepted).
+      refused_accepted += ctrl.set_band(hi, lo) + ctrl.set_band(kNaN, hi);
+    }
+    const double r = tt::reference(k * cc.p.dt, n == 1 ? 3.0 : 1.0);
+    double u;
+    if (k % 2 == 0) {
+      u = ctrl.step(plant.state(), r);
+    } else {  // the caller's vector as a dynamic Map (as from Python)
+      u = ctrl.step(Eigen::Map<const VectorXd>(plant.state().data(), n), r);
+    }
+    not_ok += ctrl.status() != tmrac::StepStatus::ok;
+    sum += u + ctrl.theta().sum() + ctrl.omega().sum() + ctrl.e().sum() + ctrl.xr().sum();
+    plant.advance(u, 0.01);
+  }
+  nm::end();
+
+  CHECK_NO_ALLOCATION();
+  CHECK(refused_accepted == 0);
+  CHECK(not_ok == 0);
+  CHECK(std::isfinite(sum));
+  sink += sum;
+}
+
+//! Bad samples (and a non-finite u): no allocation, every carried state
+//! bitwise untouched, the last good u returned, and later steps as if the
+//! bad ones never happened.
+template <int N>
+void bad_samples(const tt::Case& c) {
+  using Ctrl = tmrac::StateFeedbackTMRAC<N>;
+  const tmrac::ReferenceModel ref(c.A_r, c.b_r);
+  Ctrl ctrl(ref, c.p), twin(ref, c.p);
+  tmrac::LinearPlant<N> plant(c.A, c.b, c.p.dt);
+  const Eigen::Index n = ctrl.order();
+  for (int k = 0; k < 300; ++k) {  // leave the initial state first
+    const double u = ctrl.step(plant.state(), 1.0);
+    twin.step(plant.state(), 1.0);
+    plant.advance(u);
+  }
+  // Snapshots sized here so that assigning them later does not allocate.
+  typename Ctrl::Regressor theta_i = ctrl.theta_i_state();
+  typename Ctrl::State xr = ctrl.xr_state();
+  VectorXd x_bad = plant.state(), x_long = VectorXd::Zero(n + 1), x_short = VectorXd::Zero(n - 1);
+  // Finite but so large that eta = S omega overflows: u is not finite.
+  const VectorXd x_huge = VectorXd::Constant(n, 1e200);
+  int states_changed = 0, u_changed = 0, status_wrong = 0, twin_differs = 0;
+
+  nm::begin();
+  for (int k = 0; k < 200; ++k) {
+    const double r = 1.0;
+    const double good_u = ctrl.step(plant.state(), r);
+    const double twin_u = twin.step(plant.state(), r);
+    twin_differs += !tt::bitwise_equal(good_u, twin_u);
+    status_wrong += ctrl.status() != tmrac::StepStatus::ok;
+    theta_i = ctrl.theta_i_state();
+    xr = ctrl.xr_state();
+    const double theta_c = ctrl.theta_c_state();
+
+    for (int bad = 0; bad < 6 + static_cast<int>(n); ++bad) {
+      double u;
+      tmrac::StepStatus expected = tmrac::StepStatus::invalid_input;
+      x_bad = plant.state();
+      switch (bad) {
+        case 5:
+          u = ctrl.step(x_huge, r);
+          expected = tmrac::StepStatus::invalid_output;
+          break;
+        case 0: u = ctrl.step(plant.state(), kNaN); break;
+        case 1: u = ctrl.step(plant.state(), kInf); break;
+        case 2: u = ctrl.step(plant.state(), -kInf); break;
+        case 3: u = ctrl.step(x_long, r); break;  // mis-sized
+        case 4: u = ctrl.step(x_short, r); break;  // size n - 1 (0 for n = 1)
+        default:  // NaN or inf in each component in turn
+          x_bad(bad - 6) = (k % 2 == 0) ? kNaN : kInf;
+          u = ctrl.step(x_bad, r);
+      }
+      status_wrong += ctrl.status() != expected;
+      u_changed += !tt::bitwise_equal(u, good_u);
+      states_changed += !tt::bitwise_equal(ctrl.theta_i_state(), theta_i) +
+                        !tt::bitwise_equal(ctrl.xr_state(), xr) +
+                        !tt::bitwise_equal(ctrl.theta_c_state(), theta_c);
+    }
+    plant.advance(good_u);
+  }
+  nm::end();
+
+  CHECK_NO_ALLOCATION();
+  CHECK(states_changed == 0);
+  CHECK(u_changed == 0);
+  CHECK(status_wrong == 0);
+  CHECK(twin_differs == 0);
+}
+
+}  // namespace
+
+TEST_CASE("no-malloc: the detector itself catches an allocation") {
+  // Without this, a silently disabled guard would make every check pass.
+  nm::begin();
+  {
+    VectorXd v(64);
+    v.setOnes();
+    sink += v.sum();
+    int* p = new int(3);
+    sink += *p;
+    delete p;
+  }
+  nm::end();
+  CHECK(nm::eigen_failures >= 1);
+  CHECK(nm::last_failure.find("heap allocation is forbidden") != std::string::npos);
+  CHECK(nm::new_calls >= 1);
+}
+
+TEST_CASE("no-malloc: step, advance, reset, set_band") {
+  const tt::Case c1 = tt::example1(), c3 = tt::three_state();
+  for (bool tube : {true, false}) {
+    INFO("tube = " << tube);
+    exercise<Eigen::Dynamic>(c1, tube);
+    exercise<Eigen::Dynamic>(c3, tube);
+    exercise<1>(c1, tube);
+    exercise<3>(c3, tube);
+  }
+}
+
+TEST_CASE("no-malloc: a bad sample or output changes nothing and returns the last good u") {
+  bad_samples<Eigen::Dynamic>(tt::example1());
+  bad_samples<Eigen::Dynamic>(tt::three_state());
+  bad_samples<1>(tt::example1());
+  bad_samples<3>(tt::three_state());
+}
