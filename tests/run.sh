@@ -17,15 +17,16 @@ if [ ! -f /usr/include/doctest/doctest.h ]; then
   fi
 fi
 
-cmake_tests() {  # build dir, extra CMake arguments
-  local dir=$1
-  shift
+cmake_tests() {  # build dir, ctest arguments, then CMake arguments
+  local dir=$1 ctest_args=$2
+  shift 2
   cmake -S . -B "$dir" -G Ninja -DTMRAC_BUILD_TESTS=ON -DPython_EXECUTABLE="$(command -v "$PY")" "$@" >/dev/null
   cmake --build "$dir" -j 2
-  ctest --test-dir "$dir" --output-on-failure
+  # shellcheck disable=SC2086
+  ctest --test-dir "$dir" --output-on-failure $ctest_args
 }
-cmake_tests build/cpp -DCMAKE_BUILD_TYPE=Release
-cmake_tests build/cpp-sanitize -DCMAKE_BUILD_TYPE=Debug -DTMRAC_SANITIZE=ON
+cmake_tests build/cpp "" -DCMAKE_BUILD_TYPE=Release
+cmake_tests build/cpp-sanitize "-LE soak" -DCMAKE_BUILD_TYPE=Debug -DTMRAC_SANITIZE=ON
 
 # The installed package: a separate project finds it with find_package(tmrac) and runs.
 rm -rf build/install build/consumer

@@ -51,3 +51,9 @@ foreach(t tmrac_tests tmrac_no_malloc_tests)
     add_test(NAME ${t} COMMAND ${t})
   endif()
 endforeach()
+
+# 1e8 steps per controller: run in the optimised build, skipped under the
+# sanitizers (ctest -LE soak) where it would take minutes.
+tmrac_add_test_target(tmrac_soak test_main.cpp test_soak.cpp)
+add_test(NAME soak COMMAND tmrac_soak)
+set_tests_properties(soak PROPERTIES LABELS soak TIMEOUT 600)
