@@ -61,9 +61,16 @@ void run_fixed(Dyn& ctrl, tmrac::LinearPlant<Eigen::Dynamic>& plant, Args&&... a
       using Fixed = std::conditional_t<std::is_same_v<Dyn, SF>, tmrac::StateFeedbackTMRAC<N>,
                                        tmrac::OutputFeedbackTMRAC<N, Eigen::Dynamic>>;
       Fixed fixed(ctrl);
-      tmrac::LinearPlant<N> fixed_plant(plant);
       try {
-        tmrac::simulate(fixed_plant, fixed, std::forward<Args>(args)...);
+        if constexpr (std::is_same_v<Dyn, SF>) {
+          tmrac::LinearPlant<N> fixed_plant(plant);
+          tmrac::simulate(fixed_plant, fixed, std::forward<Args>(args)...);
+        } else if (plant.order() == N) {
+          tmrac::LinearPlant<N> fixed_plant(plant);
+          tmrac::simulate(fixed_plant, fixed, std::forward<Args>(args)...);
+        } else {  // a plant with unmodelled dynamics stays dynamic
+          tmrac::simulate(plant, fixed, std::forward<Args>(args)...);
+        }
       } catch (...) {
         ctrl = Dyn(fixed);
         throw;
@@ -261,19 +268,22 @@ py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b
                                   const VectorXd& c, const VectorXd& x0, const CRefV& r,
                                   const CRefV& lower, const CRefV& upper, const CRefV& d,
                                   bool allow_nonminimum_phase, Eigen::Index record_every,
-                                  double max_abs, const std::vector<std::string>& signals) {
+                                  double max_abs, const std::vector<std::string>& signals,
+                                  const MatrixXd& A_m, const VectorXd& b_m, const VectorXd& c_m) {
   check_signal_names(signals, kOutputFeedbackSignals);
   tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0, c);
   const auto opt = options(record_every, max_abs);
   const Eigen::Index n = ctrl.order();
+  const tmrac::StateSpace modelled{A_m, b_m, c_m};
+  const tmrac::StateSpace* m = A_m.size() ? &modelled : nullptr;
   Outputs o{py::dict(), signals, tmrac::recorded_rows(r.size(), opt)};
   tmrac::OutputFeedbackRecord rec{
-      o.mat("x", n),      o.mat("omega", 2 * n), o.mat("theta", 2 * n), o.vec("y"),
+      o.mat("x", plant.order()),      o.mat("omega", 2 * n), o.mat("theta", 2 * n), o.vec("y"),
       o.vec("yr"),        o.vec("e"),            o.vec("yr_lower"),     o.vec("yr_upper"),
       o.vec("u"),         o.vec("ua"),           o.vec("uc"),           o.vec("theta_c")};
   {
     py::gil_scoped_release release;
-    run_fixed(ctrl, plant, r, lower, upper, d, rec, allow_nonminimum_phase, opt);
+    run_fixed(ctrl, plant, r, lower, upper, d, rec, allow_nonminimum_phase, opt, m);
   }
   return o.arrays;
 }
@@ -308,6 +318,26 @@ void bind_state(Class& cls) {
           },
           py::arg("xr"), py::arg("theta_i"), py::arg("theta_c"), py::arg("x1"), py::arg("x2"),
           py::arg("u"), py::arg("lower"), py::arg("upper"));
+}
+
+//! Robust terms, parametrization and actuator limit from a dict the Python layer checked.
+void fill_options(tmrac::AdaptationParameters& p, const py::dict& o) {
+  for (auto item : o) {
+    const auto key = item.first.cast<std::string>();
+    const auto value = item.second;
+    if (key == "parametrization") p.parametrization = value.cast<int>();
+    else if (key == "sigma") p.robust.sigma = value.cast<double>();
+    else if (key == "sigma0") p.robust.sigma0 = value.cast<double>();
+    else if (key == "M0") p.robust.M0 = value.cast<double>();
+    else if (key == "nu") p.robust.nu = value.cast<double>();
+    else if (key == "dead_zone") p.robust.dead_zone = value.cast<double>();
+    else if (key == "theta_max") p.robust.ball_radius = value.cast<double>();
+    else if (key == "box_lower") p.robust.box_lower = value.cast<VectorXd>();
+    else if (key == "box_upper") p.robust.box_upper = value.cast<VectorXd>();
+    else if (key == "u_max") p.u_max = value.cast<double>();
+    else if (key == "hedge") p.hedge = value.cast<bool>();
+    else throw tmrac::InvalidParameter(key, "unknown option");
+  }
 }
 
 template <class Params>
@@ -402,16 +432,18 @@ PYBIND11_MODULE(_core, m) {
                        std::optional<std::pair<double, double>> tube, const MatrixXd& Q,
                        const MatrixXd& gamma_i, const MatrixXd& gamma_p, double gamma_c,
                        double eps, int sign, const VectorXd& theta0, double theta_c0,
-                       const VectorXd& xr0) {
+                       const VectorXd& xr0, const py::dict& options) {
              tmrac::StateFeedbackParameters p;
              fill_adaptation(p, dt, tube, gamma_i, gamma_p, gamma_c, eps, sign, theta0, theta_c0);
+             fill_options(p, options);
              p.Q = Q;
              p.xr0 = xr0;
              return SF(tmrac::ReferenceModel(A_r, b_r), p);
            }),
            py::arg("A_r"), py::arg("b_r"), py::arg("dt"), py::arg("tube"), py::arg("Q"),
            py::arg("gamma_i"), py::arg("gamma_p"), py::arg("gamma_c"), py::arg("eps"),
-           py::arg("sign"), py::arg("theta0"), py::arg("theta_c0"), py::arg("xr0"))
+           py::arg("sign"), py::arg("theta0"), py::arg("theta_c0"), py::arg("xr0"),
+           py::arg("options") = py::dict())
       .def(
           "step",
           [](SF& c, const CRefV& x, double r) {
@@ -438,6 +470,10 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("Phi_r", [](const SF& c) { return MatrixXd(c.reference_discrete().Phi()); })
       .def_property_readonly("Gamma_r", [](const SF& c) { return VectorXd(c.reference_discrete().Gamma()); })
       .def_property_readonly("status", &SF::status)
+      .def_property_readonly("parametrization", &SF::parametrization)
+      .def_property_readonly("u_max", &SF::u_max)
+      .def_property_readonly("u_command", &SF::u_command)
+      .def_property_readonly("hedge", &SF::hedge)
       .def_property_readonly("e", [](const SF& c) { return VectorXd(c.e()); })
       .def_property_readonly("xr", [](const SF& c) { return VectorXd(c.xr()); })
       .def_property_readonly("S", &SF::S)
@@ -460,9 +496,11 @@ PYBIND11_MODULE(_core, m) {
                        Eigen::Index order, const VectorXd& lam, double dt,
                        std::optional<std::pair<double, double>> tube, const MatrixXd& gamma_i,
                        const MatrixXd& gamma_p, double gamma_c, double eps, int sign,
-                       const VectorXd& theta0, double theta_c0, const VectorXd& xr0) {
+                       const VectorXd& theta0, double theta_c0, const VectorXd& xr0,
+                       const py::dict& options) {
              tmrac::OutputFeedbackParameters p;
              fill_adaptation(p, dt, tube, gamma_i, gamma_p, gamma_c, eps, sign, theta0, theta_c0);
+             fill_options(p, options);
              p.lambda = lam;
              p.xr0 = xr0;
              return OF(tmrac::ReferenceModel(A_r, b_r, c_r), order, p);
@@ -470,7 +508,7 @@ PYBIND11_MODULE(_core, m) {
            py::arg("A_r"), py::arg("b_r"), py::arg("c_r"), py::arg("order"), py::arg("lam"),
            py::arg("dt"), py::arg("tube"), py::arg("gamma_i"), py::arg("gamma_p"),
            py::arg("gamma_c"), py::arg("eps"), py::arg("sign"), py::arg("theta0"),
-           py::arg("theta_c0"), py::arg("xr0"))
+           py::arg("theta_c0"), py::arg("xr0"), py::arg("options") = py::dict())
       .def("step", &OF::step, py::arg("y"), py::arg("r"))
       .def("reset", &OF::reset)
       .def("_set_band", &OF::set_band, py::arg("lower"), py::arg("upper"))
@@ -490,6 +528,10 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("Phi_f", [](const OF& c) { return MatrixXd(c.filter_discrete().Phi()); })
       .def_property_readonly("Gamma_f", [](const OF& c) { return VectorXd(c.filter_discrete().Gamma()); })
       .def_property_readonly("status", &OF::status)
+      .def_property_readonly("parametrization", &OF::parametrization)
+      .def_property_readonly("u_max", &OF::u_max)
+      .def_property_readonly("u_command", &OF::u_command)
+      .def_property_readonly("hedge", &OF::hedge)
       .def_property_readonly("e", &OF::e)
       .def_property_readonly("yr", &OF::yr)
       .def_property_readonly("omega", [](const OF& c) { return VectorXd(c.omega()); })
@@ -509,7 +551,8 @@ PYBIND11_MODULE(_core, m) {
   m.def("simulate_output_feedback", &simulate_output_feedback, py::arg("ctrl"), py::arg("A"),
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
         py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
-        py::arg("record_every"), py::arg("max_abs"), py::arg("signals"));
+        py::arg("record_every"), py::arg("max_abs"), py::arg("signals"), py::arg("A_m"),
+        py::arg("b_m"), py::arg("c_m"));
 
   m.def("simulate_many_state_feedback", &simulate_many<SF>, py::arg("ctrls"), py::arg("A"),
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),

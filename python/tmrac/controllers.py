@@ -42,6 +42,64 @@ def _rebuild(cls, config, state):
     return ctrl
 
 
+_ROBUST_DEFAULTS = dict(parametrization=1, sigma=0.0, sigma0=0.0, M0=0.0, nu=0.0, dead_zone=0.0,
+                       theta_max=np.inf, theta_box=None, u_max=np.inf, hedge=True)
+
+_ROBUST_DOC = r"""
+    parametrization : {1, 2}
+        1 (default): :math:`u_c` in the regressor through :math:`\theta_c` (Theorems 1, 2).
+        2: :math:`u_c` treated as a bounded disturbance (Section 4.8 (ii)): no
+        :math:`\theta_c`, no projection, :math:`u_a = \theta^T\omega`,
+        :math:`u_c = \mathrm{clamp}(-u_a, u_c^-, u_c^+)`.
+    sigma : float
+        Fixed :math:`\sigma`-modification: :math:`-\sigma\Gamma_I\theta_I` in
+        :math:`\dot\theta_I`; default 0 (off).
+    sigma0, M0 : float
+        Switching :math:`\sigma`: leakage 0 while :math:`|\theta_I| \le M_0`, rising linearly to
+        :math:`\sigma_0` at :math:`2M_0`, :math:`\sigma_0` beyond; ``sigma0 = 0`` is off.
+    nu : float
+        e-modification: leakage :math:`\nu|S|` (``|e|`` for output feedback); default 0.
+    dead_zone : float
+        :math:`g_0 \ge 0`: the adaptation (both :math:`\theta_I` and :math:`\theta_c`) sees
+        :math:`S \mp g_0` outside :math:`|S| \le g_0` and 0 inside; default 0.
+    theta_max : float
+        Projection of :math:`\theta_I` onto the ball :math:`|\theta_I| \le M` after each
+        update; default ``inf`` (off). ``theta0`` must lie inside.
+    theta_box : (lower, upper), optional
+        Projection of :math:`\theta_I` onto a box (component-wise clip), arrays of size m.
+    u_max : float
+        Actuator limit: the returned ``u`` is clipped to :math:`|u| \le u_{max}`; default inf.
+        ``u_command`` holds the value before the limit.
+    hedge : bool
+        With a finite ``u_max``: add :math:`(u - u_{command})/\hat\theta_r` to the reference
+        model's input, so the tracking error the adaptation sees excludes what the actuator
+        could not deliver (pseudo-control hedging). :math:`\hat\theta_r = 1 + \theta_c` when
+        :math:`\theta_c` is adapted, else the r-gain clipped to :math:`s\hat\theta_r \ge
+        \epsilon`. Default true.
+"""
+
+
+def _options(m, parametrization, sigma, sigma0, M0, nu, dead_zone, theta_max, theta_box, u_max,
+             hedge):
+    if isinstance(parametrization, bool) or parametrization not in (1, 2):
+        raise InvalidParameterError(f"parametrization: must be 1 or 2, got {parametrization!r}")
+    opts = dict(parametrization=int(parametrization))
+    for name, value in (("sigma", sigma), ("sigma0", sigma0), ("M0", M0), ("nu", nu),
+                        ("dead_zone", dead_zone), ("theta_max", theta_max), ("u_max", u_max)):
+        opts[name] = _arrays.scalar(name, value)
+    if theta_box is not None:
+        try:
+            lower, upper = theta_box
+        except (TypeError, ValueError) as exc:
+            raise InvalidParameterError("theta_box: expected (lower, upper)") from exc
+        opts["box_lower"] = _arrays.vector("theta_box lower", np.broadcast_to(lower, (m,)), m)
+        opts["box_upper"] = _arrays.vector("theta_box upper", np.broadcast_to(upper, (m,)), m)
+    if not isinstance(hedge, (bool, np.bool_)):
+        raise InvalidParameterError(f"hedge: must be True or False, got {hedge!r}")
+    opts["hedge"] = bool(hedge)
+    return opts
+
+
 class _Controller:
     """Band property, status, strict mode, state persistence and pickling, shared by the controllers."""
 
@@ -185,7 +243,7 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
         If true, :meth:`step` raises :class:`BadSampleError` for a sample it rejects
         (non-finite input or output) instead of only setting ``status``; the state is
         untouched either way. Default false: the real-time call never raises.
-
+    {robust}
     Raises
     ------
     InvalidParameterError
@@ -203,7 +261,12 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
     """
 
     def __init__(self, reference, dt, tube, gamma_i, gamma_p=0.0, gamma_c=1.0, eps=0.5, Q=None,
-                 theta0=None, theta_c0=0.0, sign=1, xr0=None, strict=False):
+                 theta0=None, theta_c0=0.0, sign=1, xr0=None, strict=False, *,
+                 parametrization=1, sigma=0.0, sigma0=0.0, M0=0.0, nu=0.0, dead_zone=0.0,
+                 theta_max=np.inf, theta_box=None, u_max=np.inf, hedge=True):
+        robust = dict(parametrization=parametrization, sigma=sigma, sigma0=sigma0, M0=M0, nu=nu,
+                      dead_zone=dead_zone, theta_max=theta_max, theta_box=theta_box,
+                      u_max=u_max, hedge=hedge)
         if type(reference).__name__ == "TransferFunction":
             raise InvalidParameterError(
                 "reference: state feedback compares states, and a transfer function fixes no "
@@ -225,11 +288,12 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
             theta0=empty if theta0 is None else _arrays.vector("theta0", theta0, n + 1),
             theta_c0=_arrays.scalar("theta_c0", theta_c0),
             xr0=empty if xr0 is None else _arrays.vector("xr0", xr0, n),
+            options=_options(n + 1, **robust),
         )
         self.reference = reference
         self._finish_init(dict(reference=reference, dt=dt, tube=tube, gamma_i=gamma_i,
                                gamma_p=gamma_p, gamma_c=gamma_c, eps=eps, Q=Q, theta0=theta0,
-                               theta_c0=theta_c0, sign=sign, xr0=xr0), strict)
+                               theta_c0=theta_c0, sign=sign, xr0=xr0, **robust), strict)
 
     def __repr__(self):
         return (f"StateFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
@@ -259,6 +323,8 @@ class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
         ``None`` or ``[1]`` for ``n = 1`` (no filters).
     dt, tube, gamma_i, gamma_p, gamma_c, eps, theta0, theta_c0, xr0, strict
         As for :class:`StateFeedbackTMRAC`, with matrices of size ``2n``.
+    parametrization, sigma, sigma0, M0, nu, dead_zone, theta_max, theta_box, u_max, hedge
+        Robust terms, as for :class:`StateFeedbackTMRAC` (``|e|`` in place of ``|S|``).
     sign : {+1, -1}
         :math:`s = \mathrm{sign}(k_p / k_r)`.
 
@@ -270,7 +336,12 @@ class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
     """
 
     def __init__(self, reference, order, lam, dt, tube, gamma_i, gamma_p=0.0, gamma_c=1.0,
-                 eps=0.5, theta0=None, theta_c0=0.0, sign=1, xr0=None, strict=False):
+                 eps=0.5, theta0=None, theta_c0=0.0, sign=1, xr0=None, strict=False, *,
+                 parametrization=1, sigma=0.0, sigma0=0.0, M0=0.0, nu=0.0, dead_zone=0.0,
+                 theta_max=np.inf, theta_box=None, u_max=np.inf, hedge=True):
+        robust = dict(parametrization=parametrization, sigma=sigma, sigma0=sigma0, M0=M0, nu=nu,
+                      dead_zone=dead_zone, theta_max=theta_max, theta_box=theta_box,
+                      u_max=u_max, hedge=hedge)
         reference = coerce_reference(reference)
         if reference.c is None:
             raise InvalidParameterError("reference: output feedback needs a reference model "
@@ -293,12 +364,17 @@ class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
             theta0=empty if theta0 is None else _arrays.vector("theta0", theta0, m),
             theta_c0=_arrays.scalar("theta_c0", theta_c0),
             xr0=empty if xr0 is None else _arrays.vector("xr0", xr0, reference.order),
+            options=_options(m, **robust),
         )
         self.reference = reference
         self._finish_init(dict(reference=reference, order=order, lam=lam, dt=dt, tube=tube,
                                gamma_i=gamma_i, gamma_p=gamma_p, gamma_c=gamma_c, eps=eps,
-                               theta0=theta0, theta_c0=theta_c0, sign=sign, xr0=xr0), strict)
+                               theta0=theta0, theta_c0=theta_c0, sign=sign, xr0=xr0, **robust),
+                          strict)
 
     def __repr__(self):
         return (f"OutputFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
                 f"lam={self.lam.tolist()}, sign={self.sign}, eps={self.eps})")
+
+
+StateFeedbackTMRAC.__doc__ = StateFeedbackTMRAC.__doc__.replace("    {robust}\n", _ROBUST_DOC.lstrip("\n"))

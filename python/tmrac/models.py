@@ -122,13 +122,40 @@ class LinearPlant:
             if arr is not None and not np.all(np.isfinite(arr)):
                 raise _core.InvalidParameterError(f"{name}: has non-finite entries")
         self.A, self.b, self.x0, self.c = A, b, x0, c
+        #: The modelled part when this plant carries unmodelled dynamics, else None.
+        self.modelled = None
 
     @classmethod
-    def from_transfer_function(cls, num, den, x0=None):
+    def from_transfer_function(cls, num, den, x0=None, unmodelled=None):
         """Plant :math:`y = num(s)/den(s)\,(u + d)`, strictly proper, realised in controllable
-        canonical form (state ``x0``, default zero)."""
-        A, b, c = _core.realize(*_tf(num, den))
-        return cls(A, b, x0=x0, c=c)
+        canonical form (state ``x0``, default zero).
+
+        ``unmodelled=(num_d, den_d)`` adds multiplicative unmodelled dynamics (31):
+        :math:`y = W_o(s)(1 + \Delta_m(s))(u + d)` with :math:`\Delta_m = num_d/den_d` proper
+        and stable. The simulated plant is then the product (order ``deg den + deg den_d``);
+        the output-feedback checks and the controller's order refer to the modelled part
+        ``num/den``, kept as ``plant.modelled``. ``x0`` then sets the whole product's state.
+        """
+        num, den = _tf(num, den)
+        if unmodelled is None:
+            A, b, c = _core.realize(num, den)
+            return cls(A, b, x0=x0, c=c)
+        try:
+            num_d, den_d = unmodelled
+        except (TypeError, ValueError) as exc:
+            raise _core.InvalidParameterError("unmodelled: expected (num, den)") from exc
+        num_d, den_d = _tf(num_d, den_d)
+        if len(np.trim_zeros(num_d, "f")) > len(np.trim_zeros(den_d, "f")) or den_d[0] == 0:
+            raise _core.InvalidParameterError("unmodelled: Delta_m must be proper")
+        if np.any(np.roots(den_d).real >= 0):
+            raise _core.InvalidParameterError("unmodelled: Delta_m must be stable")
+        # W_o (1 + num_d/den_d) = num (den_d + num_d) / (den den_d)
+        total_num = np.polymul(num, np.polyadd(den_d, num_d))
+        total_den = np.polymul(den, den_d)
+        A, b, c = _core.realize(total_num, total_den)
+        plant = cls(A, b, x0=x0, c=c)
+        plant.modelled = cls.from_transfer_function(num, den)
+        return plant
 
     @classmethod
     def from_control(cls, sys, x0=None):

@@ -235,10 +235,15 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
             "ctrl: expected a tmrac.StateFeedbackTMRAC or tmrac.OutputFeedbackTMRAC, "
             f"got {type(ctrl).__name__}"
         )
-    if plant.order != ctrl.order:
+    modelled = plant.modelled if plant.modelled is not None else plant
+    if modelled.order != ctrl.order:
         raise InvalidParameterError(
-            f"plant: has order {plant.order} but the controller has order {ctrl.order}"
+            f"plant: has order {modelled.order} but the controller has order {ctrl.order}"
         )
+    if plant.modelled is not None and isinstance(ctrl, StateFeedbackTMRAC):
+        raise InvalidParameterError(
+            "plant: unmodelled dynamics are supported for output feedback only (state feedback "
+            "measures the modelled state); use an input disturbance d for state feedback")
     n_steps = _steps(t_final, ctrl.dt)
     t = np.arange(n_steps) * ctrl.dt
     r_arr = _arrays.signal("r", r, t)
@@ -274,7 +279,10 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         names = _signal_list(signals, _OF_SIGNALS)
         out = _core.simulate_output_feedback(ctrl, plant.A, plant.b, plant.c, plant.x0, r_arr,
                                              *band, d_arr, bool(allow_nonminimum_phase),
-                                             every, max_abs, names)
+                                             every, max_abs, names,
+                                             *((plant.modelled.A, plant.modelled.b,
+                                                plant.modelled.c) if plant.modelled is not None
+                                               else (np.zeros((0, 0)), np.zeros(0), np.zeros(0))))
         return OutputFeedbackResult(**common, **{k: out.get(k) for k in _OF_SIGNALS})
     if allow_nonminimum_phase:
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
@@ -387,6 +395,9 @@ def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1
             _reject_transfer_function(p, f"plants[{i}]")
     need_output = not isinstance(controllers[0], StateFeedbackTMRAC)
     plants = [coerce_plant(p, f"plants[{i}]", need_output) for i, p in enumerate(plants)]
+    if any(p.modelled is not None for p in plants):
+        raise InvalidParameterError("plants: simulate_many does not take plants with unmodelled "
+                                    "dynamics yet; run them with simulate")
     if len(plants) != cases:
         raise InvalidParameterError(f"plants: got {len(plants)} plants for {cases} controllers")
     kind = type(controllers[0])

@@ -7,7 +7,10 @@
 
 #include <Eigen/Dense>
 
+#include <cmath>
+
 #include "tmrac/errors.hpp"
+#include "tmrac/robust.hpp"
 
 namespace tmrac {
 
@@ -23,7 +26,8 @@ class PIAdaptiveLaw {
   //! semidefinite, theta0 the initial integral state (empty means zero).
   //! m is the regressor size; gamma_p empty means zero.
   PIAdaptiveLaw(Eigen::Index m, const Eigen::MatrixXd& gamma_i, const Eigen::MatrixXd& gamma_p,
-                const Eigen::VectorXd& theta0, double h, int sign) {
+                const Eigen::VectorXd& theta0, double h, int sign,
+                const RobustModification& robust = {}) {
     check::order<M>(m, "gamma_i");
     check::shape(gamma_i, m, m, "gamma_i");
     check::positive_definite(gamma_i, "gamma_i");
@@ -41,13 +45,26 @@ class PIAdaptiveLaw {
     }
     gamma_p_ = (sign * 0.5) * (Gp + Gp.transpose());
     step_gain_ = (h * sign * 0.5) * (gamma_i + gamma_i.transpose());
+    leak_gain_ = (h * 0.5) * (gamma_i + gamma_i.transpose());
+    robust::check(robust, m, Eigen::VectorXd(theta0_));
+    robust_ = robust;
+    box_ = robust.box_lower.size() != 0;
+    if (box_) {
+      box_lower_ = robust.box_lower;
+      box_upper_ = robust.box_upper;
+    }
+    leak_ = Vector::Zero(m);
     theta_i_ = theta0_;
   }
 
   //! The same law at another compile-time size (fixed <-> dynamic).
   template <int M2>
   explicit PIAdaptiveLaw(const PIAdaptiveLaw<M2>& o)
-      : gamma_p_(o.gamma_p_), step_gain_(o.step_gain_), theta0_(o.theta0_), theta_i_(o.theta_i_) {}
+      : gamma_p_(o.gamma_p_), step_gain_(o.step_gain_), leak_gain_(o.leak_gain_),
+        robust_(o.robust_), box_(o.box_),
+        box_lower_(o.box_ ? Vector(o.box_lower_) : Vector::Zero(o.theta_i_.size())),
+        box_upper_(o.box_ ? Vector(o.box_upper_) : Vector::Zero(o.theta_i_.size())),
+        leak_(o.leak_), theta0_(o.theta0_), theta_i_(o.theta_i_) {}
 
   Eigen::Index size() const noexcept { return theta_i_.size(); }
   const Vector& theta_i() const noexcept { return theta_i_; }
@@ -63,10 +80,26 @@ class PIAdaptiveLaw {
     theta.noalias() = theta_i_ - gamma_p_ * eta;
   }
 
-  //! theta_I <- theta_I - h s Gamma_I eta.
+  const RobustModification& robust() const noexcept { return robust_; }
+
+  //! theta_I <- Pi(theta_I - h s Gamma_I eta - h sigma Gamma_I theta_I), with
+  //! sigma = the fixed, switching and e-modification terms (S for the last).
   template <class DerivedEta>
-  void advance(const Eigen::MatrixBase<DerivedEta>& eta) noexcept {
+  void advance(const Eigen::MatrixBase<DerivedEta>& eta, double S = 0.0) noexcept {
+    const bool leaking = robust_.leaks();
+    double sigma = 0.0;
+    if (leaking) {
+      sigma = robust_.sigma + robust_.nu * std::abs(S) +
+              robust::switching_sigma(theta_i_.norm(), robust_.sigma0, robust_.M0);
+      leak_.noalias() = leak_gain_ * theta_i_;
+    }
     theta_i_.noalias() -= step_gain_ * eta;
+    if (leaking) theta_i_ -= sigma * leak_;
+    if (std::isfinite(robust_.ball_radius)) {
+      const double norm = theta_i_.norm();
+      if (norm > robust_.ball_radius) theta_i_ *= robust_.ball_radius / norm;
+    }
+    if (box_) theta_i_ = theta_i_.cwiseMax(box_lower_).cwiseMin(box_upper_);
   }
 
   void reset() noexcept { theta_i_ = theta0_; }
@@ -77,6 +110,11 @@ class PIAdaptiveLaw {
 
   Matrix gamma_p_;    // s Gamma_p
   Matrix step_gain_;  // h s Gamma_I
+  Matrix leak_gain_;  // h Gamma_I
+  RobustModification robust_;
+  bool box_ = false;
+  Vector box_lower_, box_upper_;
+  Vector leak_;       // workspace: h Gamma_I theta_I
   Vector theta0_;
   Vector theta_i_;
 };

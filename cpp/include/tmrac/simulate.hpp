@@ -191,29 +191,35 @@ struct OutputFeedbackRecord {
 //! As simulate() for state feedback; the plant must have an output c and
 //! pass check_output_plant() (relative degree one, minimum phase unless
 //! allow_nonminimum_phase, high-frequency gain of the controller's sign).
-template <int N, int NR>
-void simulate(LinearPlant<N>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
+//! `modelled`, when given, is the plant the controller is designed for
+//! (its order and the checks above apply to it) while `plant` is what is
+//! simulated, e.g. the modelled part times unmodelled dynamics (1 + Delta_m).
+template <int NP, int N, int NR>
+void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
               const Eigen::Ref<const Eigen::VectorXd>& r,
               const Eigen::Ref<const Eigen::VectorXd>& lower,
               const Eigen::Ref<const Eigen::VectorXd>& upper,
               const Eigen::Ref<const Eigen::VectorXd>& d, OutputFeedbackRecord& out,
-              bool allow_nonminimum_phase = false, const SimulationOptions& options = {}) {
+              bool allow_nonminimum_phase = false, const SimulationOptions& options = {},
+              const StateSpace* modelled = nullptr) {
   detail::check_options(options);
   const Eigen::Index steps = r.size(), every = options.record_every;
   const Eigen::Index rows_needed = recorded_rows(steps, options);
   const Eigen::Index n = ctrl.order();
   if (!plant.has_output()) throw InvalidParameter("plant", "output feedback needs the plant's output c");
-  if (plant.order() != n) {
-    throw InvalidParameter("plant", "has order " + std::to_string(plant.order()) +
+  const StateSpace ss = modelled ? *modelled
+                                 : StateSpace{plant.A(), plant.b(), Eigen::VectorXd(plant.c())};
+  if (ss.A.rows() != n) {
+    throw InvalidParameter("plant", std::string(modelled ? "modelled part " : "") + "has order " +
+                                        std::to_string(ss.A.rows()) +
                                         " but the controller has order " + std::to_string(n));
   }
-  const StateSpace ss{plant.A(), plant.b(), Eigen::VectorXd(plant.c())};
   check_output_plant(ss, ctrl.reference(), ctrl.sign(), allow_nonminimum_phase);
   const bool banded = detail::check_run_inputs(ctrl.tube_enabled(), r, lower, upper, d);
   auto rows = [&](const auto& m, Eigen::Index cols, const char* name) {
     detail::check_record(m, rows_needed, cols, name);
   };
-  rows(out.x, n, "x"), rows(out.omega, 2 * n, "omega"), rows(out.theta, 2 * n, "theta");
+  rows(out.x, plant.order(), "x"), rows(out.omega, 2 * n, "omega"), rows(out.theta, 2 * n, "theta");
   rows(out.y, 1, "y"), rows(out.yr, 1, "yr"), rows(out.e, 1, "e");
   rows(out.yr_lower, 1, "yr_lower"), rows(out.yr_upper, 1, "yr_upper");
   rows(out.u, 1, "u"), rows(out.ua, 1, "ua"), rows(out.uc, 1, "uc");

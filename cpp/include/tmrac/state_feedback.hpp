@@ -86,7 +86,7 @@ class StateFeedbackTMRAC {
       return u_;
     }
     u_ = u;
-    ref_.advance(r + core_.uc());
+    ref_.advance(r + core_.uc() + core_.hedge());
     core_.advance();
     status_ = StepStatus::ok;
     return u_;
@@ -133,6 +133,12 @@ class StateFeedbackTMRAC {
   Eigen::Index order() const noexcept { return n_; }
   double dt() const noexcept { return dt_; }
   bool tube_enabled() const noexcept { return core_.tube_enabled(); }
+  int parametrization() const noexcept { return core_.parametrization(); }
+  double u_max() const noexcept { return core_.u_max(); }
+  //! u before the actuator limit (equal to u without one).
+  double u_command() const noexcept { return core_.u_command(); }
+  //! What hedging added to the reference model's input this step.
+  double hedge() const noexcept { return core_.hedge(); }
   const Band& band() const noexcept { return core_.band(); }
   int sign() const noexcept { return core_.sign(); }
   double eps() const noexcept { return core_.eps(); }

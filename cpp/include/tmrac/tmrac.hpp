@@ -11,6 +11,7 @@
 #include "tmrac/plant.hpp"
 #include "tmrac/projection.hpp"
 #include "tmrac/reference_model.hpp"
+#include "tmrac/robust.hpp"
 #include "tmrac/simulate.hpp"
 #include "tmrac/state_feedback.hpp"
 #include "tmrac/step_status.hpp"

@@ -5,9 +5,14 @@
 
 #include <Eigen/Dense>
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
 #include "tmrac/adaptive_law.hpp"
 #include "tmrac/errors.hpp"
 #include "tmrac/projection.hpp"
+#include "tmrac/robust.hpp"
 #include "tmrac/step_status.hpp"
 #include "tmrac/tube.hpp"
 
@@ -25,6 +30,15 @@ struct AdaptationParameters {
   int sign{1};              //!< s, +1 or -1
   Eigen::VectorXd theta0;   //!< initial integral state theta_I(0), m; empty: zero
   double theta_c0{0.0};     //!< initial theta_c, clipped into s (1 + theta_c) >= eps
+  //! 1: u_c in the regressor through theta_c (Theorem 1/2); 2: u_c treated as a bounded
+  //! disturbance, no theta_c and no projection, u_c = clamp(-u_a) (Section 4.8 (ii)).
+  int parametrization{1};
+  RobustModification robust{};  //!< sigma/e-modification, dead zone, theta projection
+  //! Actuator limit |u| <= u_max applied to the returned u [units of u]; inf: none.
+  double u_max{std::numeric_limits<double>::infinity()};
+  //! With a finite u_max: move the reference model by what the actuator could not
+  //! deliver, (u_sat - u) / theta_r estimate, so adaptation does not wind up.
+  bool hedge{true};
 };
 
 template <int M = Eigen::Dynamic>
@@ -35,11 +49,22 @@ class TubeAdaptation {
   TubeAdaptation() = default;
 
   TubeAdaptation(Eigen::Index m, const AdaptationParameters& p)
-      : law_(m, p.gamma_i, p.gamma_p, p.theta0, p.dt, p.sign),
+      : law_(m, p.gamma_i, p.gamma_p, p.theta0, p.dt, p.sign, p.robust),
         gain_(p.gamma_c, p.eps, p.sign, p.theta_c0, p.dt),
         tube_(p.tube),
-        band_(p.band) {
+        band_(p.band),
+        second_(p.parametrization == 2),
+        dead_zone_(p.robust.dead_zone),
+        u_max_(p.u_max),
+        hedge_on_(p.hedge && std::isfinite(p.u_max)) {
     if (p.tube) check::band(p.band.lower, p.band.upper, "tube");
+    if (p.parametrization != 1 && p.parametrization != 2) {
+      throw InvalidParameter("parametrization", "must be 1 or 2, got " +
+                                                    std::to_string(p.parametrization));
+    }
+    if (std::isnan(p.u_max) || !(p.u_max > 0.0)) {
+      throw InvalidParameter("u_max", "must be > 0 (inf: no limit), got " + check::num(p.u_max));
+    }
     eta_ = Regressor::Zero(m);
     theta_ = Regressor::Zero(m);
     reset();
@@ -48,32 +73,48 @@ class TubeAdaptation {
   //! The same adaptation at another compile-time size (fixed <-> dynamic).
   template <int M2>
   explicit TubeAdaptation(const TubeAdaptation<M2>& o)
-      : law_(o.law_), gain_(o.gain_), tube_(o.tube_), band_(o.band_), eta_(o.eta_),
-        theta_(o.theta_), S_(o.S_), v_(o.v_), theta_c_(o.theta_c_), ua_(o.ua_), uc_(o.uc_) {}
+      : law_(o.law_), gain_(o.gain_), tube_(o.tube_), band_(o.band_), second_(o.second_),
+        dead_zone_(o.dead_zone_), u_max_(o.u_max_), hedge_on_(o.hedge_on_), eta_(o.eta_),
+        theta_(o.theta_), S_(o.S_), Sdz_(o.Sdz_), v_(o.v_), theta_c_(o.theta_c_), ua_(o.ua_),
+        uc_(o.uc_), u_cmd_(o.u_cmd_), hedge_(o.hedge_) {}
 
-  //! Signals of one step from omega and S; no state changes.
+  //! Signals of one step from omega and S; no state changes. Returns u,
+  //! limited to |u| <= u_max.
   template <class Derived>
   double compute(const Eigen::MatrixBase<Derived>& omega, double S) noexcept {
     S_ = S;
-    eta_ = S * omega;
+    Sdz_ = dead_zone_ > 0.0 ? robust::dead_zone(S, dead_zone_) : S;
+    eta_ = Sdz_ * omega;
     law_.gains(eta_, theta_);
     v_ = theta_.dot(omega);
     theta_c_ = gain_.value();
-    if (tube_) {
+    if (tube_ && !second_) {
       uc_ = tube_argmin(v_, 1.0 + theta_c_, band_);
       ua_ = v_ + theta_c_ * uc_;
+    } else if (tube_) {
+      uc_ = tube_argmin(v_, 1.0, band_);  // (16) literally: clamp(-u_a)
+      ua_ = v_;
     } else {
       uc_ = 0.0;
       ua_ = v_;
     }
-    return ua_ + uc_;
+    u_cmd_ = ua_ + uc_;
+    const double u = std::clamp(u_cmd_, -u_max_, u_max_);
+    hedge_ = 0.0;
+    if (hedge_on_ && u != u_cmd_) hedge_ = (u - u_cmd_) / theta_r_estimate();
+    return std::isfinite(u_cmd_) ? u : std::numeric_limits<double>::quiet_NaN();
   }
 
   //! theta_I and theta_c to the next step, from the last compute().
   void advance() noexcept {
-    law_.advance(eta_);
-    if (tube_) gain_.advance(S_, uc_);
+    law_.advance(eta_, S_);
+    if (tube_ && !second_) gain_.advance(Sdz_, uc_);
   }
+
+  //! Added to the reference model's input by the controllers (0 unless hedging).
+  double hedge() const noexcept { return hedge_; }
+  //! u before the actuator limit.
+  double u_command() const noexcept { return u_cmd_; }
 
   void reset() noexcept {
     law_.reset();
@@ -81,7 +122,7 @@ class TubeAdaptation {
     eta_.setZero();
     law_.gains(eta_, theta_);
     theta_c_ = gain_.value();
-    S_ = v_ = ua_ = uc_ = 0.0;
+    S_ = Sdz_ = v_ = ua_ = uc_ = u_cmd_ = hedge_ = 0.0;
   }
 
   bool set_band(double lower, double upper) noexcept {
@@ -101,6 +142,8 @@ class TubeAdaptation {
 
   Eigen::Index size() const noexcept { return law_.size(); }
   bool tube_enabled() const noexcept { return tube_; }
+  int parametrization() const noexcept { return second_ ? 2 : 1; }
+  double u_max() const noexcept { return u_max_; }
   const Band& band() const noexcept { return band_; }
   int sign() const noexcept { return gain_.sign(); }
   double eps() const noexcept { return gain_.eps(); }
@@ -119,12 +162,27 @@ class TubeAdaptation {
   template <int>
   friend class TubeAdaptation;
 
+  //! Estimate of theta_r* = b_r / b, bounded away from zero: 1 + theta_c
+  //! when theta_c is adapted (its projection keeps s(1 + theta_c) >= eps),
+  //! else the r-gain (last entry of theta) clipped to s theta_r >= eps.
+  double theta_r_estimate() const noexcept {
+    const int s = gain_.sign();
+    if (tube_ && !second_) return 1.0 + theta_c_;
+    const double tr = theta_(theta_.size() - 1);
+    return s * std::max(s * tr, gain_.eps());
+  }
+
   PIAdaptiveLaw<M> law_;
   CorrectionGain gain_;
   bool tube_ = true;
   Band band_;
+  bool second_ = false;
+  double dead_zone_ = 0.0;
+  double u_max_ = std::numeric_limits<double>::infinity();
+  bool hedge_on_ = false;
   Regressor eta_, theta_;
-  double S_ = 0.0, v_ = 0.0, theta_c_ = 0.0, ua_ = 0.0, uc_ = 0.0;
+  double S_ = 0.0, Sdz_ = 0.0, v_ = 0.0, theta_c_ = 0.0, ua_ = 0.0, uc_ = 0.0;
+  double u_cmd_ = 0.0, hedge_ = 0.0;
 };
 
 }  // namespace tmrac

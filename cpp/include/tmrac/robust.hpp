@@ -1,0 +1,75 @@
+// Robust modifications of the integral law (Ioannou & Sun 1996, ch. 8-9),
+// all off by default. In SPEC §5 form, with S~ = dz(S) and eta = S~ omega:
+//   sigma_k   = sigma + sigma_s(|theta_I,k|) + nu |S_k|
+//   theta_I,k+1 = Pi(theta_I,k - h s Gamma_I eta_k - h sigma_k Gamma_I theta_I,k)
+// sigma_s: switching sigma, 0 below M0, sigma0 (|theta_I|/M0 - 1) up to 2 M0,
+// sigma0 beyond; Pi: projection onto the ball |theta_I| <= M and/or a box.
+#pragma once
+
+#include <Eigen/Dense>
+
+#include <cmath>
+#include <limits>
+
+#include "tmrac/errors.hpp"
+
+namespace tmrac {
+
+struct RobustModification {
+  double sigma{0.0};        //!< fixed sigma-modification (leakage), >= 0
+  double sigma0{0.0};       //!< switching sigma: its ceiling sigma0 >= 0 (0: off)
+  double M0{0.0};           //!< switching sigma: threshold on |theta_I|, > 0 when sigma0 > 0
+  double nu{0.0};           //!< e-modification: leakage nu |S|, >= 0
+  double dead_zone{0.0};    //!< g0 >= 0: adaptation sees dz(S) = S -/+ g0 outside |S| <= g0, else 0
+  double ball_radius{std::numeric_limits<double>::infinity()};  //!< projection |theta_I| <= M
+  Eigen::VectorXd box_lower;  //!< projection onto a box (empty: off), m entries
+  Eigen::VectorXd box_upper;  //!< upper corner, m entries
+
+  bool leaks() const noexcept { return sigma > 0.0 || sigma0 > 0.0 || nu > 0.0; }
+};
+
+namespace robust {
+
+inline double dead_zone(double S, double g0) noexcept {
+  return S > g0 ? S - g0 : (S < -g0 ? S + g0 : 0.0);
+}
+
+inline double switching_sigma(double norm, double sigma0, double M0) noexcept {
+  if (sigma0 <= 0.0 || norm <= M0) return 0.0;
+  return norm <= 2.0 * M0 ? sigma0 * (norm / M0 - 1.0) : sigma0;
+}
+
+//! Validates the settings for regressor size m and the initial theta0.
+inline void check(const RobustModification& r, Eigen::Index m, const Eigen::VectorXd& theta0) {
+  auto nonneg = [](double v, const char* name) {
+    check::finite(v, name);
+    if (v < 0.0) throw InvalidParameter(name, "must be >= 0, got " + check::num(v));
+  };
+  nonneg(r.sigma, "sigma");
+  nonneg(r.sigma0, "sigma0");
+  nonneg(r.nu, "nu");
+  nonneg(r.dead_zone, "dead_zone");
+  if (r.sigma0 > 0.0) check::positive(r.M0, "M0");
+  if (std::isnan(r.ball_radius) || !(r.ball_radius > 0.0)) {
+    throw InvalidParameter("theta_max", "must be > 0 (inf: no ball), got " + check::num(r.ball_radius));
+  }
+  const bool box = r.box_lower.size() != 0 || r.box_upper.size() != 0;
+  if (box) {
+    check::shape(r.box_lower, m, 1, "theta_box lower");
+    check::shape(r.box_upper, m, 1, "theta_box upper");
+    if (r.box_lower.array().isNaN().any() || r.box_upper.array().isNaN().any() ||
+        (r.box_lower.array() > r.box_upper.array()).any()) {
+      throw InvalidParameter("theta_box", "needs lower <= upper in every entry, no NaN");
+    }
+  }
+  if (theta0.norm() > r.ball_radius) {
+    throw InvalidParameter("theta0", "lies outside the ball |theta_I| <= theta_max");
+  }
+  if (box && ((theta0.array() < r.box_lower.array()).any() ||
+              (theta0.array() > r.box_upper.array()).any())) {
+    throw InvalidParameter("theta0", "lies outside the box theta_box");
+  }
+}
+
+}  // namespace robust
+}  // namespace tmrac
