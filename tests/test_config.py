@@ -348,3 +348,19 @@ def test_errors_found_only_when_running_are_config_errors():
 def test_load_config_missing_file(tmp_path):
     with pytest.raises(ConfigError, match="cannot read"):
         load_config(tmp_path / "nope.toml")
+
+
+def test_robust_keys_reach_the_controller():
+    text = BASE.replace("Q = 5.0\n", "Q = 5.0\nsigma = 0.1\ndead_zone = 0.01\nu_max = 3.5\n"
+                        "hedge = false\nparametrization = 2\n")
+    res = parse_config(text).simulate()
+    ref = tmrac.ReferenceModel([[-5.0]], [2.0])
+    ctrl = tmrac.StateFeedbackTMRAC(ref, dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6,
+                                    Q=5.0, sigma=0.1, dead_zone=0.01, u_max=3.5, hedge=False,
+                                    parametrization=2)
+    direct = tmrac.simulate(tmrac.LinearPlant([[1.0]], [0.5], x0=[0.2]), ctrl, r=3.0,
+                            t_final=2.0)
+    close(res.u, direct.u)
+    assert np.max(np.abs(res.u)) == pytest.approx(3.5)  # the limit was active
+    err = error_of(text.replace("hedge = false", "hedge = 1"))
+    assert err.key == "controller.hedge"

@@ -402,8 +402,9 @@ def _signal(reader, path, value):
 
 _PLANT_KEYS = ("A", "b", "c", "x0", "num", "den")
 _REFERENCE_KEYS = ("A", "b", "c", "num", "den")
+_ROBUST_NUMBERS = ("sigma", "sigma0", "M0", "nu", "dead_zone", "theta_max", "u_max")
 _COMMON_KEYS = ("kind", "dt", "tube", "gamma_i", "gamma_p", "gamma_c", "eps", "theta0",
-                "theta_c0", "sign", "xr0")
+                "theta_c0", "sign", "xr0", "parametrization", "hedge") + _ROBUST_NUMBERS
 _ONLY = {"state": ("Q",), "output": ("order", "lam")}
 _RUN_KEYS = ("t_final", "r", "d", "record_every", "max_abs", "allow_nonminimum_phase")
 _SWEEP_KEYS = ("parameter", "values", "n_threads", "chunk", "signals")
@@ -712,9 +713,13 @@ def _controller(rd, t, kind, plant, reference):
     path = ("controller",)
     p = {"dt": rd.number(path + ("dt",), rd.require(t, path, "dt")),
          "gamma_i": rd.gain(path + ("gamma_i",), rd.require(t, path, "gamma_i"))}
-    for key in ("gamma_c", "eps", "theta_c0"):
+    for key in ("gamma_c", "eps", "theta_c0") + _ROBUST_NUMBERS:
         if key in t:
             p[key] = rd.number(path + (key,), t[key])
+    if "parametrization" in t:
+        p["parametrization"] = rd.integer(path + ("parametrization",), t["parametrization"])
+    if "hedge" in t:
+        p["hedge"] = rd.boolean(path + ("hedge",), t["hedge"])
     for key in ("gamma_p", "Q"):
         if key in t:
             p[key] = rd.gain(path + (key,), t[key])
