@@ -1,0 +1,349 @@
+"""Type stub for the private extension module tmrac._core (cpp/bindings/python.cpp).
+
+Hand-written and checked with ``python -m mypy.stubtest tmrac._core``. Every Eigen input
+(``Eigen::MatrixXd``, ``Eigen::VectorXd`` and ``Eigen::Ref<const ...>``) converts from any
+float64-convertible array-like, so inputs are ``ArrayLike``; outputs are fresh float64 arrays.
+
+``options`` (both constructors) must be a dict; its keys, all optional, are parametrization
+(int), sigma, sigma0, M0, nu, dead_zone, theta_max, u_max (float), box_lower, box_upper
+(array-like) and hedge (bool); any other key raises InvalidParameterError.
+"""
+
+from collections.abc import Sequence
+from typing import Any, ClassVar, SupportsFloat, SupportsIndex, SupportsInt
+
+import numpy
+import numpy.typing
+
+_Float = SupportsFloat | SupportsIndex
+_Int = SupportsInt | SupportsIndex
+_Array = numpy.typing.NDArray[numpy.float64]
+_ArrayLike = numpy.typing.ArrayLike
+
+# ---- exceptions ---------------------------------------------------------------
+
+class InvalidParameterError(ValueError): ...
+class SimulationError(RuntimeError): ...
+
+# ---- free functions -----------------------------------------------------------
+
+def solve_lyapunov(A: _ArrayLike, Q: _ArrayLike) -> _Array:
+    """P solving A^T P + P A + Q = 0."""
+
+def zoh(A: _ArrayLike, b: _ArrayLike, dt: _Float) -> tuple[_Array, _Array]:
+    """(Phi, Gamma) of the exact ZOH discretisation."""
+
+def check_reference_model(A: _ArrayLike, b: _ArrayLike, c: _ArrayLike) -> None: ...
+def realize(num: _ArrayLike, den: _ArrayLike) -> tuple[_Array, _Array, _Array]:
+    """(A, b, c) of the controllable canonical realisation of num/den (highest power first)."""
+
+def transfer_function(A: _ArrayLike, b: _ArrayLike, c: _ArrayLike) -> tuple[_Array, _Array]:
+    """(num, den) of c^T (sI - A)^-1 b, den monic."""
+
+def strictly_positive_real(num: _ArrayLike, den: _ArrayLike) -> tuple[bool, str]:
+    """(is SPR, reason if not) for num/den."""
+
+def check_output_plant(
+    A: _ArrayLike,
+    b: _ArrayLike,
+    c: _ArrayLike,
+    ctrl: OutputFeedbackTMRAC,
+    allow_nonminimum_phase: bool = False,
+) -> None: ...
+
+# ---- enum ---------------------------------------------------------------------
+
+class StepStatus:
+    """pybind11 enum (not an enum.Enum): ok, invalid_input, invalid_output."""
+
+    ok: ClassVar[StepStatus]
+    invalid_input: ClassVar[StepStatus]
+    invalid_output: ClassVar[StepStatus]
+    __members__: ClassVar[dict[str, StepStatus]]
+    def __init__(self, value: _Int) -> None: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def value(self) -> int: ...
+    def __eq__(self, other: object, /) -> bool: ...
+    def __ne__(self, other: object, /) -> bool: ...
+    def __hash__(self, /) -> int: ...
+    def __int__(self, /) -> int: ...
+    def __index__(self, /) -> int: ...
+    def __getstate__(self, /) -> int: ...
+    def __setstate__(self, state: _Int, /) -> None: ...
+
+# ---- controllers --------------------------------------------------------------
+
+#: (xr, theta_i, theta_c, x1, x2, u, lower, upper), as _get_state returns and _set_state takes.
+_State = tuple[_Array, _Array, float, _Array, _Array, float, float, float]
+
+class StateFeedbackTMRAC:
+    def __init__(
+        self,
+        A_r: _ArrayLike,
+        b_r: _ArrayLike,
+        dt: _Float,
+        tube: tuple[_Float, _Float] | None,
+        Q: _ArrayLike,
+        gamma_i: _ArrayLike,
+        gamma_p: _ArrayLike,
+        gamma_c: _Float,
+        eps: _Float,
+        sign: _Int,
+        theta0: _ArrayLike,
+        theta_c0: _Float,
+        xr0: _ArrayLike,
+        options: dict[str, Any] = ...,
+    ) -> None: ...
+    def step(self, x: _ArrayLike, r: _Float) -> float: ...
+    def reset(self) -> None: ...
+    def _set_band(self, lower: _Float, upper: _Float) -> bool: ...
+    def _get_state(self) -> _State: ...
+    def _set_state(
+        self,
+        xr: _ArrayLike,
+        theta_i: _ArrayLike,
+        theta_c: _Float,
+        x1: _ArrayLike,
+        x2: _ArrayLike,
+        u: _Float,
+        lower: _Float,
+        upper: _Float,
+    ) -> None: ...
+    @property
+    def order(self) -> int: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def tube_enabled(self) -> bool: ...
+    @property
+    def _band(self) -> tuple[float, float]: ...
+    @property
+    def sign(self) -> int: ...
+    @property
+    def eps(self) -> float: ...
+    @property
+    def P(self) -> _Array: ...
+    @property
+    def A_r(self) -> _Array: ...
+    @property
+    def b_r(self) -> _Array: ...
+    @property
+    def Phi_r(self) -> _Array: ...
+    @property
+    def Gamma_r(self) -> _Array: ...
+    @property
+    def status(self) -> StepStatus: ...
+    @property
+    def parametrization(self) -> int: ...
+    @property
+    def u_max(self) -> float: ...
+    @property
+    def u_command(self) -> float:
+        """u before the actuator limit (equal to u without one)."""
+    @property
+    def hedge(self) -> float:
+        """What hedging added to the reference model's input this step."""
+    @property
+    def e(self) -> _Array: ...
+    @property
+    def xr(self) -> _Array: ...
+    @property
+    def S(self) -> float: ...
+    @property
+    def omega(self) -> _Array: ...
+    @property
+    def eta(self) -> _Array: ...
+    @property
+    def theta(self) -> _Array: ...
+    @property
+    def theta_c(self) -> float: ...
+    @property
+    def v(self) -> float: ...
+    @property
+    def ua(self) -> float: ...
+    @property
+    def uc(self) -> float: ...
+    @property
+    def u(self) -> float: ...
+    @property
+    def xr_state(self) -> _Array: ...
+    @property
+    def theta_i_state(self) -> _Array: ...
+    @property
+    def theta_c_state(self) -> float: ...
+
+class OutputFeedbackTMRAC:
+    def __init__(
+        self,
+        A_r: _ArrayLike,
+        b_r: _ArrayLike,
+        c_r: _ArrayLike,
+        order: _Int,
+        lam: _ArrayLike,
+        dt: _Float,
+        tube: tuple[_Float, _Float] | None,
+        gamma_i: _ArrayLike,
+        gamma_p: _ArrayLike,
+        gamma_c: _Float,
+        eps: _Float,
+        sign: _Int,
+        theta0: _ArrayLike,
+        theta_c0: _Float,
+        xr0: _ArrayLike,
+        options: dict[str, Any] = ...,
+    ) -> None: ...
+    def step(self, y: _Float, r: _Float) -> float: ...
+    def reset(self) -> None: ...
+    def _set_band(self, lower: _Float, upper: _Float) -> bool: ...
+    def _get_state(self) -> _State: ...
+    def _set_state(
+        self,
+        xr: _ArrayLike,
+        theta_i: _ArrayLike,
+        theta_c: _Float,
+        x1: _ArrayLike,
+        x2: _ArrayLike,
+        u: _Float,
+        lower: _Float,
+        upper: _Float,
+    ) -> None: ...
+    @property
+    def order(self) -> int: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def tube_enabled(self) -> bool: ...
+    @property
+    def _band(self) -> tuple[float, float]: ...
+    @property
+    def sign(self) -> int: ...
+    @property
+    def eps(self) -> float: ...
+    @property
+    def lam(self) -> _Array: ...
+    @property
+    def A_r(self) -> _Array: ...
+    @property
+    def b_r(self) -> _Array: ...
+    @property
+    def c_r(self) -> _Array: ...
+    @property
+    def Phi_r(self) -> _Array: ...
+    @property
+    def Gamma_r(self) -> _Array: ...
+    @property
+    def Phi_f(self) -> _Array: ...
+    @property
+    def Gamma_f(self) -> _Array: ...
+    @property
+    def status(self) -> StepStatus: ...
+    @property
+    def parametrization(self) -> int: ...
+    @property
+    def u_max(self) -> float: ...
+    @property
+    def u_command(self) -> float:
+        """u before the actuator limit (equal to u without one)."""
+    @property
+    def hedge(self) -> float:
+        """What hedging added to the reference model's input this step."""
+    @property
+    def e(self) -> float: ...
+    @property
+    def yr(self) -> float: ...
+    @property
+    def omega(self) -> _Array: ...
+    @property
+    def eta(self) -> _Array: ...
+    @property
+    def theta(self) -> _Array: ...
+    @property
+    def theta_c(self) -> float: ...
+    @property
+    def v(self) -> float: ...
+    @property
+    def ua(self) -> float: ...
+    @property
+    def uc(self) -> float: ...
+    @property
+    def u(self) -> float: ...
+    @property
+    def xr_state(self) -> _Array: ...
+    @property
+    def x1_state(self) -> _Array: ...
+    @property
+    def x2_state(self) -> _Array: ...
+    @property
+    def theta_i_state(self) -> _Array: ...
+    @property
+    def theta_c_state(self) -> float: ...
+
+# ---- simulation loops ---------------------------------------------------------
+# Each returns the recorded signals by name (a subset when `signals` is non-empty);
+# the batch loops add the per-case metrics effort, peak_abs_u, final_abs_e and rms_e.
+
+def simulate_state_feedback(
+    ctrl: StateFeedbackTMRAC,
+    A: _ArrayLike,
+    b: _ArrayLike,
+    x0: _ArrayLike,
+    r: _ArrayLike,
+    lower: _ArrayLike,
+    upper: _ArrayLike,
+    d: _ArrayLike,
+    record_every: _Int,
+    max_abs: _Float,
+    signals: Sequence[str],
+) -> dict[str, _Array]: ...
+def simulate_output_feedback(
+    ctrl: OutputFeedbackTMRAC,
+    A: _ArrayLike,
+    b: _ArrayLike,
+    c: _ArrayLike,
+    x0: _ArrayLike,
+    r: _ArrayLike,
+    lower: _ArrayLike,
+    upper: _ArrayLike,
+    d: _ArrayLike,
+    allow_nonminimum_phase: bool,
+    record_every: _Int,
+    max_abs: _Float,
+    signals: Sequence[str],
+    A_m: _ArrayLike,
+    b_m: _ArrayLike,
+    c_m: _ArrayLike,
+) -> dict[str, _Array]:
+    """A_m, b_m, c_m: the modelled plant (empty A_m: the simulated plant is the modelled one)."""
+
+def simulate_many_state_feedback(
+    ctrls: Sequence[StateFeedbackTMRAC],
+    A: Sequence[_ArrayLike],
+    b: Sequence[_ArrayLike],
+    c: Sequence[_ArrayLike],
+    x0: Sequence[_ArrayLike],
+    r: _ArrayLike,
+    lower: _ArrayLike,
+    upper: _ArrayLike,
+    d: _ArrayLike,
+    signals: Sequence[str],
+    n_threads: _Int,
+    allow_nonminimum_phase: bool,
+    max_abs: _Float,
+) -> dict[str, _Array]: ...
+def simulate_many_output_feedback(
+    ctrls: Sequence[OutputFeedbackTMRAC],
+    A: Sequence[_ArrayLike],
+    b: Sequence[_ArrayLike],
+    c: Sequence[_ArrayLike],
+    x0: Sequence[_ArrayLike],
+    r: _ArrayLike,
+    lower: _ArrayLike,
+    upper: _ArrayLike,
+    d: _ArrayLike,
+    signals: Sequence[str],
+    n_threads: _Int,
+    allow_nonminimum_phase: bool,
+    max_abs: _Float,
+) -> dict[str, _Array]: ...
