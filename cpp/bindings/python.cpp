@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -166,15 +167,15 @@ py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<Matrix
   {
     py::gil_scoped_release release;
     tmrac::parallel_for(cases, n_threads, [&](std::size_t i) {
-      std::vector<std::vector<double>> scratch;
+      std::vector<std::unique_ptr<double[]>> scratch;
       std::vector<double*> ptr(specs.size());
       for (std::size_t k = 0; k < specs.size(); ++k) {
         const Eigen::Index w = width(specs[k].width, n);
         if (wanted[k]) {
           ptr[k] = base[k] + static_cast<Eigen::Index>(i) * steps * w;
         } else {
-          scratch.emplace_back(static_cast<std::size_t>(steps * w));
-          ptr[k] = scratch.back().data();
+          scratch.emplace_back(new double[static_cast<std::size_t>(steps * w)]);  // no zero-fill
+          ptr[k] = scratch.back().get();
         }
       }
       auto M = [&](std::size_t k) {
@@ -306,9 +307,40 @@ tmrac::ControllerState make_state(const VectorXd& xr, const VectorXd& theta_i, d
   return s;
 }
 
+//! What both controllers bind alike: reset, band, configuration, the last
+//! step's shared signals, the carried state and its save/restore.
 template <class Class>
-void bind_state(Class& cls) {
+void bind_common(Class& cls) {
   using C = typename Class::type;
+  cls.def("reset", &C::reset)
+      .def("_set_band", &C::set_band, py::arg("lower"), py::arg("upper"))
+      .def_property_readonly("order", &C::order)
+      .def_property_readonly("dt", &C::dt)
+      .def_property_readonly("tube_enabled", &C::tube_enabled)
+      .def_property_readonly("_band",
+                             [](const C& c) { return py::make_tuple(c.band().lower, c.band().upper); })
+      .def_property_readonly("sign", &C::sign)
+      .def_property_readonly("eps", &C::eps)
+      .def_property_readonly("A_r", [](const C& c) { return c.reference().A; })
+      .def_property_readonly("b_r", [](const C& c) { return c.reference().b; })
+      .def_property_readonly("Phi_r", [](const C& c) { return MatrixXd(c.reference_discrete().Phi()); })
+      .def_property_readonly("Gamma_r", [](const C& c) { return VectorXd(c.reference_discrete().Gamma()); })
+      .def_property_readonly("status", &C::status)
+      .def_property_readonly("parametrization", &C::parametrization)
+      .def_property_readonly("u_max", &C::u_max)
+      .def_property_readonly("u_command", &C::u_command)
+      .def_property_readonly("hedge", &C::hedge)
+      .def_property_readonly("omega", [](const C& c) { return VectorXd(c.omega()); })
+      .def_property_readonly("eta", [](const C& c) { return VectorXd(c.eta()); })
+      .def_property_readonly("theta", [](const C& c) { return VectorXd(c.theta()); })
+      .def_property_readonly("theta_c", &C::theta_c)
+      .def_property_readonly("v", &C::v)
+      .def_property_readonly("ua", &C::ua)
+      .def_property_readonly("uc", &C::uc)
+      .def_property_readonly("u", &C::u)
+      .def_property_readonly("xr_state", [](const C& c) { return VectorXd(c.xr_state()); })
+      .def_property_readonly("theta_i_state", [](const C& c) { return VectorXd(c.theta_i_state()); })
+      .def_property_readonly("theta_c_state", &C::theta_c_state);
   cls.def("_get_state", [](const C& c) { return get_state(c.state()); })
       .def(
           "_set_state",
@@ -426,7 +458,7 @@ PYBIND11_MODULE(_core, m) {
       .value("invalid_output", tmrac::StepStatus::invalid_output);
 
   py::class_<SF> sf(m, "StateFeedbackTMRAC");
-  bind_state(sf);
+  bind_common(sf);
   sf
       .def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, double dt,
                        std::optional<std::pair<double, double>> tube, const MatrixXd& Q,
@@ -446,51 +478,25 @@ PYBIND11_MODULE(_core, m) {
            py::arg("options") = py::dict())
       .def(
           "step",
-          [](SF& c, const CRefV& x, double r) {
-            if (x.size() != c.order()) {
+          // A numpy float64 vector passes without copy or allocation; Eigen::Ref's
+          // converter would allocate on every call.
+          [](SF& c, const py::array_t<double, py::array::c_style | py::array::forcecast>& x,
+             double r) {
+            if (x.ndim() != 1 || x.shape(0) != c.order()) {
               throw tmrac::InvalidParameter(
-                  "x", "expected " + std::to_string(c.order()) + " entries, got " +
+                  "x", "expected a vector of " + std::to_string(c.order()) + " entries, got " +
                            std::to_string(x.size()));
             }
-            return c.step(x, r);
+            return c.step(Eigen::Map<const VectorXd>(x.data(), c.order()), r);
           },
           py::arg("x"), py::arg("r"))
-      .def("reset", &SF::reset)
-      .def("_set_band", &SF::set_band, py::arg("lower"), py::arg("upper"))
-      .def_property_readonly("order", &SF::order)
-      .def_property_readonly("dt", &SF::dt)
-      .def_property_readonly("tube_enabled", &SF::tube_enabled)
-      .def_property_readonly("_band",
-                             [](const SF& c) { return py::make_tuple(c.band().lower, c.band().upper); })
-      .def_property_readonly("sign", &SF::sign)
-      .def_property_readonly("eps", &SF::eps)
       .def_property_readonly("P", &SF::P)
-      .def_property_readonly("A_r", [](const SF& c) { return c.reference().A; })
-      .def_property_readonly("b_r", [](const SF& c) { return c.reference().b; })
-      .def_property_readonly("Phi_r", [](const SF& c) { return MatrixXd(c.reference_discrete().Phi()); })
-      .def_property_readonly("Gamma_r", [](const SF& c) { return VectorXd(c.reference_discrete().Gamma()); })
-      .def_property_readonly("status", &SF::status)
-      .def_property_readonly("parametrization", &SF::parametrization)
-      .def_property_readonly("u_max", &SF::u_max)
-      .def_property_readonly("u_command", &SF::u_command)
-      .def_property_readonly("hedge", &SF::hedge)
       .def_property_readonly("e", [](const SF& c) { return VectorXd(c.e()); })
       .def_property_readonly("xr", [](const SF& c) { return VectorXd(c.xr()); })
-      .def_property_readonly("S", &SF::S)
-      .def_property_readonly("omega", [](const SF& c) { return VectorXd(c.omega()); })
-      .def_property_readonly("eta", [](const SF& c) { return VectorXd(c.eta()); })
-      .def_property_readonly("theta", [](const SF& c) { return VectorXd(c.theta()); })
-      .def_property_readonly("theta_c", &SF::theta_c)
-      .def_property_readonly("v", &SF::v)
-      .def_property_readonly("ua", &SF::ua)
-      .def_property_readonly("uc", &SF::uc)
-      .def_property_readonly("u", &SF::u)
-      .def_property_readonly("xr_state", [](const SF& c) { return VectorXd(c.xr_state()); })
-      .def_property_readonly("theta_i_state", [](const SF& c) { return VectorXd(c.theta_i_state()); })
-      .def_property_readonly("theta_c_state", &SF::theta_c_state);
+      .def_property_readonly("S", &SF::S);
 
   py::class_<OF> of(m, "OutputFeedbackTMRAC");
-  bind_state(of);
+  bind_common(of);
   of
       .def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const VectorXd& c_r,
                        Eigen::Index order, const VectorXd& lam, double dt,
@@ -510,43 +516,14 @@ PYBIND11_MODULE(_core, m) {
            py::arg("gamma_c"), py::arg("eps"), py::arg("sign"), py::arg("theta0"),
            py::arg("theta_c0"), py::arg("xr0"), py::arg("options") = py::dict())
       .def("step", &OF::step, py::arg("y"), py::arg("r"))
-      .def("reset", &OF::reset)
-      .def("_set_band", &OF::set_band, py::arg("lower"), py::arg("upper"))
-      .def_property_readonly("order", &OF::order)
-      .def_property_readonly("dt", &OF::dt)
-      .def_property_readonly("tube_enabled", &OF::tube_enabled)
-      .def_property_readonly("_band",
-                             [](const OF& c) { return py::make_tuple(c.band().lower, c.band().upper); })
-      .def_property_readonly("sign", &OF::sign)
-      .def_property_readonly("eps", &OF::eps)
       .def_property_readonly("lam", &OF::lambda)
-      .def_property_readonly("A_r", [](const OF& c) { return c.reference().A; })
-      .def_property_readonly("b_r", [](const OF& c) { return c.reference().b; })
       .def_property_readonly("c_r", [](const OF& c) { return c.reference().c; })
-      .def_property_readonly("Phi_r", [](const OF& c) { return MatrixXd(c.reference_discrete().Phi()); })
-      .def_property_readonly("Gamma_r", [](const OF& c) { return VectorXd(c.reference_discrete().Gamma()); })
       .def_property_readonly("Phi_f", [](const OF& c) { return MatrixXd(c.filter_discrete().Phi()); })
       .def_property_readonly("Gamma_f", [](const OF& c) { return VectorXd(c.filter_discrete().Gamma()); })
-      .def_property_readonly("status", &OF::status)
-      .def_property_readonly("parametrization", &OF::parametrization)
-      .def_property_readonly("u_max", &OF::u_max)
-      .def_property_readonly("u_command", &OF::u_command)
-      .def_property_readonly("hedge", &OF::hedge)
       .def_property_readonly("e", &OF::e)
       .def_property_readonly("yr", &OF::yr)
-      .def_property_readonly("omega", [](const OF& c) { return VectorXd(c.omega()); })
-      .def_property_readonly("eta", [](const OF& c) { return VectorXd(c.eta()); })
-      .def_property_readonly("theta", [](const OF& c) { return VectorXd(c.theta()); })
-      .def_property_readonly("theta_c", &OF::theta_c)
-      .def_property_readonly("v", &OF::v)
-      .def_property_readonly("ua", &OF::ua)
-      .def_property_readonly("uc", &OF::uc)
-      .def_property_readonly("u", &OF::u)
-      .def_property_readonly("xr_state", [](const OF& c) { return VectorXd(c.xr_state()); })
       .def_property_readonly("x1_state", [](const OF& c) { return VectorXd(c.x1_state()); })
-      .def_property_readonly("x2_state", [](const OF& c) { return VectorXd(c.x2_state()); })
-      .def_property_readonly("theta_i_state", [](const OF& c) { return VectorXd(c.theta_i_state()); })
-      .def_property_readonly("theta_c_state", &OF::theta_c_state);
+      .def_property_readonly("x2_state", [](const OF& c) { return VectorXd(c.x2_state()); });
 
   m.def("simulate_output_feedback", &simulate_output_feedback, py::arg("ctrl"), py::arg("A"),
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),

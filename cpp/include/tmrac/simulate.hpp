@@ -145,13 +145,15 @@ void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
   rows(out.theta_c, 1, "theta_c");
 
   const Band band = ctrl.band();
+  const bool limited = std::isfinite(options.max_abs);
   plant.reset();
   ctrl.reset();
   ZohSystem<N> edge_lo = ctrl.reference_discrete();
   ZohSystem<N> edge_hi = edge_lo;
   for (Eigen::Index k = 0; k < steps; ++k) {
     const auto& x = plant.state();
-    detail::check_sample(k, x, 0.0, options, "x");
+    // Without a limit a non-finite x is caught by the step's own input check.
+    if (limited) detail::check_sample(k, x, 0.0, options, "x");
     if (banded) ctrl.set_band(lower(k), upper(k));
     const double u = ctrl.step(x, r(k));
     if (ctrl.status() != StepStatus::ok || !(std::abs(u) <= options.max_abs)) {
@@ -226,6 +228,7 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
   rows(out.theta_c, 1, "theta_c");
 
   const Band band = ctrl.band();
+  const bool limited = std::isfinite(options.max_abs);
   plant.reset();
   ctrl.reset();
   ZohSystem<NR> edge_lo = ctrl.reference_discrete();
@@ -233,7 +236,7 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
   const auto& c_r = ctrl.c_r();
   for (Eigen::Index k = 0; k < steps; ++k) {
     const double y = plant.output();
-    detail::check_sample(k, plant.state(), y, options, "y");
+    if (limited) detail::check_sample(k, plant.state(), y, options, "y");
     if (banded) ctrl.set_band(lower(k), upper(k));
     const double u = ctrl.step(y, r(k));
     if (ctrl.status() != StepStatus::ok || !(std::abs(u) <= options.max_abs)) {
