@@ -9,14 +9,14 @@ from ._core import InvalidParameterError, StepStatus
 from .models import ReferenceModel, coerce_reference
 
 
-def _tube(tube):
+def _tube(tube, name="tube"):
     if tube is None:
         return None
     try:
         lower, upper = tube
     except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"tube: expected (lower, upper) or None, got {tube!r}") from exc
-    return (_arrays.scalar("tube", lower), _arrays.scalar("tube", upper))
+        raise InvalidParameterError(f"{name}: expected (lower, upper) or None, got {tube!r}") from exc
+    return (_arrays.scalar(name, lower), _arrays.scalar(name, upper))
 
 
 def _sign(sign):
@@ -166,7 +166,7 @@ class _Controller:
         tube = state["tube"]
         if (tube is None) == self.tube_enabled:
             raise InvalidParameterError("state.tube: tube and classical controllers do not mix")
-        lower, upper = _tube(tube) if tube is not None else (0.0, 0.0)
+        lower, upper = _tube(tube, "state.tube") if tube is not None else (0.0, 0.0)
         self._set_state(
             xr=_arrays.vector("state.xr", state["xr"]),
             theta_i=_arrays.vector("state.theta_i", state["theta_i"]),
@@ -189,6 +189,9 @@ class _Controller:
     def tube(self, band):
         if not self.tube_enabled:
             raise InvalidParameterError("tube: this controller is classical MRAC (built with tube=None)")
+        if band is None:
+            raise InvalidParameterError("tube: a tube controller cannot be made classical; "
+                                        "build one with tube=None")
         lower, upper = _tube(band)
         if not self._set_band(lower, upper):
             raise InvalidParameterError(f"tube: need finite lower <= upper, got ({lower}, {upper})")
