@@ -63,10 +63,7 @@ void run_fixed(Dyn& ctrl, tmrac::LinearPlant<Eigen::Dynamic>& plant, Args&&... a
                                        tmrac::OutputFeedbackTMRAC<N, Eigen::Dynamic>>;
       Fixed fixed(ctrl);
       try {
-        if constexpr (std::is_same_v<Dyn, SF>) {
-          tmrac::LinearPlant<N> fixed_plant(plant);
-          tmrac::simulate(fixed_plant, fixed, std::forward<Args>(args)...);
-        } else if (plant.order() == N) {
+        if (plant.order() == N) {
           tmrac::LinearPlant<N> fixed_plant(plant);
           tmrac::simulate(fixed_plant, fixed, std::forward<Args>(args)...);
         } else {  // a plant with unmodelled dynamics stays dynamic

@@ -97,6 +97,37 @@ class ReferenceModel:
         return f"ReferenceModel(A={self.A.tolist()}, b={self.b.tolist()}{c})"
 
 
+def _with_input_dynamics(A, b, x0, c, unmodelled):
+    """(A, b, x0, c) of the plant driven through 1 + Delta_m: modelled states first."""
+    try:
+        num_d, den_d = unmodelled
+    except (TypeError, ValueError) as exc:
+        raise _core.InvalidParameterError("unmodelled: expected (num, den)") from exc
+    num_d, den_d = _tf(num_d, den_d)
+    den_d = np.trim_zeros(den_d, "f")
+    num_d = np.trim_zeros(num_d, "f")
+    if den_d.size == 0 or num_d.size > den_d.size or not np.all(np.isfinite(np.r_[num_d, den_d])):
+        raise _core.InvalidParameterError("unmodelled: Delta_m = num/den must be proper and finite")
+    if den_d.size > 1 and np.any(np.roots(den_d).real >= 0):
+        raise _core.InvalidParameterError("unmodelled: Delta_m must be stable")
+    # 1 + Delta_m = D + N(s)/den_d, N strictly proper.
+    total = np.polyadd(den_d, num_d) / den_d[0]
+    den_d = den_d / den_d[0]
+    D = total[0] if total.size == den_d.size else 0.0
+    N = np.polysub(total, D * den_d)
+    n, m = A.shape[0], den_d.size - 1
+    if m == 0:
+        return A, b * D, x0, c
+    # Companion realisation of N/den_d: A and b depend on den_d only.
+    Ad, bd, cd = _core.realize(np.ones(1), den_d)
+    cd = _core.realize(N, den_d)[2] if np.any(N) else np.zeros(m)
+    A_full = np.block([[A, np.outer(b, cd)], [np.zeros((m, n)), Ad]])
+    b_full = np.r_[b * D, bd]
+    x0_full = np.r_[x0, np.zeros(m)]
+    c_full = None if c is None else np.r_[c, np.zeros(m)]
+    return A_full, b_full, x0_full, c_full
+
+
 class LinearPlant:
     r"""Simulated plant :math:`\dot x = A x + b (u + d)`, :math:`y = c^T x`, advanced by exact ZOH.
 
@@ -108,9 +139,16 @@ class LinearPlant:
         Initial state; zero by default.
     c : array_like, shape (n,), optional
         Output vector, needed for output feedback.
+    unmodelled : (num_d, den_d), optional
+        Multiplicative unmodelled dynamics at the input (31): the plant is driven by
+        :math:`(1 + \Delta_m(s))(u + d)`, :math:`\Delta_m = num_d/den_d` proper and stable.
+        Its states are appended after the modelled ones (starting at zero); the controller
+        still measures the modelled state ``x`` (state feedback) or ``y`` (output feedback),
+        and the checks and the controller's order refer to the modelled part,
+        ``plant.modelled``.
     """
 
-    def __init__(self, A, b, x0=None, c=None):
+    def __init__(self, A, b, x0=None, c=None, unmodelled=None):
         A = _arrays.matrix("A", A)
         n = A.shape[0]
         if A.shape != (n, n) or n == 0:
@@ -121,9 +159,12 @@ class LinearPlant:
         for name, arr in (("A", A), ("b", b), ("x0", x0), ("c", c)):
             if arr is not None and not np.all(np.isfinite(arr)):
                 raise _core.InvalidParameterError(f"{name}: has non-finite entries")
-        self.A, self.b, self.x0, self.c = A, b, x0, c
         #: The modelled part when this plant carries unmodelled dynamics, else None.
         self.modelled = None
+        if unmodelled is not None:
+            self.modelled = LinearPlant(A, b, x0=x0, c=c)
+            A, b, x0, c = _with_input_dynamics(A, b, x0, c, unmodelled)
+        self.A, self.b, self.x0, self.c = A, b, x0, c
 
     @classmethod
     def from_transfer_function(cls, num, den, x0=None, unmodelled=None):
@@ -134,28 +175,10 @@ class LinearPlant:
         :math:`y = W_o(s)(1 + \Delta_m(s))(u + d)` with :math:`\Delta_m = num_d/den_d` proper
         and stable. The simulated plant is then the product (order ``deg den + deg den_d``);
         the output-feedback checks and the controller's order refer to the modelled part
-        ``num/den``, kept as ``plant.modelled``. ``x0`` then sets the whole product's state.
+        ``num/den``, kept as ``plant.modelled`` (see :class:`LinearPlant`).
         """
-        num, den = _tf(num, den)
-        if unmodelled is None:
-            A, b, c = _core.realize(num, den)
-            return cls(A, b, x0=x0, c=c)
-        try:
-            num_d, den_d = unmodelled
-        except (TypeError, ValueError) as exc:
-            raise _core.InvalidParameterError("unmodelled: expected (num, den)") from exc
-        num_d, den_d = _tf(num_d, den_d)
-        if len(np.trim_zeros(num_d, "f")) > len(np.trim_zeros(den_d, "f")) or den_d[0] == 0:
-            raise _core.InvalidParameterError("unmodelled: Delta_m must be proper")
-        if np.any(np.roots(den_d).real >= 0):
-            raise _core.InvalidParameterError("unmodelled: Delta_m must be stable")
-        # W_o (1 + num_d/den_d) = num (den_d + num_d) / (den den_d)
-        total_num = np.polymul(num, np.polyadd(den_d, num_d))
-        total_den = np.polymul(den, den_d)
-        A, b, c = _core.realize(total_num, total_den)
-        plant = cls(A, b, x0=x0, c=c)
-        plant.modelled = cls.from_transfer_function(num, den)
-        return plant
+        A, b, c = _core.realize(*_tf(num, den))
+        return cls(A, b, x0=x0, c=c, unmodelled=unmodelled)
 
     @classmethod
     def from_control(cls, sys, x0=None):

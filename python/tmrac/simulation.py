@@ -240,10 +240,6 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         raise InvalidParameterError(
             f"plant: has order {modelled.order} but the controller has order {ctrl.order}"
         )
-    if plant.modelled is not None and isinstance(ctrl, StateFeedbackTMRAC):
-        raise InvalidParameterError(
-            "plant: unmodelled dynamics are supported for output feedback only (state feedback "
-            "measures the modelled state); use an input disturbance d for state feedback")
     n_steps = _steps(t_final, ctrl.dt)
     t = np.arange(n_steps) * ctrl.dt
     r_arr = _arrays.signal("r", r, t)

@@ -117,10 +117,24 @@ void check_record(const Record& m, Eigen::Index rows, Eigen::Index cols, const c
   if (m.size() != 0) check::shape(m, rows, cols, name);
 }
 
+//! The measured state: the first n plant states (the rest, if any, are
+//! unmodelled dynamics the controller does not see).
+template <int N, int NP>
+decltype(auto) measured_state(const LinearPlant<NP>& plant, Eigen::Index n) {
+  if constexpr (NP == N && N != Eigen::Dynamic) {
+    return (plant.state());
+  } else {
+    return plant.state().head(n);
+  }
+}
+
 }  // namespace detail
 
-template <int N>
-void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
+//! The plant may have more states than the controller (unmodelled
+//! dynamics appended after the modelled ones); the controller measures the
+//! first n.
+template <int NP, int N>
+void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
               const Eigen::Ref<const Eigen::VectorXd>& r,
               const Eigen::Ref<const Eigen::VectorXd>& lower,
               const Eigen::Ref<const Eigen::VectorXd>& upper,
@@ -130,7 +144,7 @@ void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
   const Eigen::Index steps = r.size(), every = options.record_every;
   const Eigen::Index rows_needed = recorded_rows(steps, options);
   const Eigen::Index n = ctrl.order();
-  if (plant.order() != n) {
+  if (plant.order() < n) {
     throw InvalidParameter("plant", "has order " + std::to_string(plant.order()) +
                                         " but the controller has order " + std::to_string(n));
   }
@@ -151,7 +165,7 @@ void simulate(LinearPlant<N>& plant, StateFeedbackTMRAC<N>& ctrl,
   ZohSystem<N> edge_lo = ctrl.reference_discrete();
   ZohSystem<N> edge_hi = edge_lo;
   for (Eigen::Index k = 0; k < steps; ++k) {
-    const auto& x = plant.state();
+    decltype(auto) x = detail::measured_state<N>(plant, n);
     // Without a limit a non-finite x is caught by the step's own input check.
     if (limited) detail::check_sample(k, x, 0.0, options, "x");
     if (banded) ctrl.set_band(lower(k), upper(k));
