@@ -121,10 +121,19 @@ py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<Matrix
   constexpr bool sf = std::is_same_v<Ctrl, SF>;
   const auto& specs = sf ? kStateFeedbackSignals : kOutputFeedbackSignals;
   const std::size_t cases = ctrls.size();
-  if (A.size() != cases || b.size() != cases || x0.size() != cases || (!sf && c.size() != cases) ||
-      static_cast<std::size_t>(r.rows()) != cases) {
-    throw tmrac::InvalidParameter("plants", "need one plant and one reference row per controller");
+  if (A.size() != cases || b.size() != cases || x0.size() != cases || (!sf && c.size() != cases)) {
+    throw tmrac::InvalidParameter("plants", "need one plant per controller");
   }
+  // A signal is one row shared by all cases, or one row per case.
+  auto per_case = [&](const CRefRM& m, const char* name) {
+    if (m.rows() > 1 && static_cast<std::size_t>(m.rows()) != cases) {
+      throw tmrac::InvalidParameter(name, "needs 1 or " + std::to_string(cases) + " rows");
+    }
+  };
+  per_case(r, "r"), per_case(lower, "tube lower"), per_case(upper, "tube upper"), per_case(d, "d");
+  auto row = [](const CRefRM& m, std::size_t i) {
+    return m.rows() == 0 ? VectorXd() : VectorXd(m.row(m.rows() == 1 ? 0 : i).transpose());
+  };
   for (std::size_t i = 0; i < cases; ++i) {
     for (std::size_t j = 0; j < i; ++j) {
       if (ctrls[i] == ctrls[j]) {
@@ -160,7 +169,6 @@ py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<Matrix
   double* m_peak = peak.mutable_data();
   double* m_final = final_e.mutable_data();
   double* m_rms = rms_e.mutable_data();
-  const VectorXd none;
   {
     py::gil_scoped_release release;
     tmrac::parallel_for(cases, n_threads, [&](std::size_t i) {
@@ -179,10 +187,7 @@ py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<Matrix
         return Eigen::Map<tmrac::RowMatrix>(ptr[k], steps, width(specs[k].width, n));
       };
       auto V = [&](std::size_t k) { return Eigen::Map<VectorXd>(ptr[k], steps); };
-      const VectorXd ri = r.row(i).transpose();
-      const VectorXd lo = lower.rows() ? VectorXd(lower.row(i).transpose()) : none;
-      const VectorXd hi = upper.rows() ? VectorXd(upper.row(i).transpose()) : none;
-      const VectorXd di = d.rows() ? VectorXd(d.row(i).transpose()) : none;
+      const VectorXd ri = row(r, i), lo = row(lower, i), hi = row(upper, i), di = row(d, i);
       Ctrl& ctrl = *ctrls[i];
       if constexpr (sf) {
         tmrac::LinearPlant<Eigen::Dynamic> plant(A[i], b[i], ctrl.dt(), x0[i]);

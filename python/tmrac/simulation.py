@@ -325,7 +325,8 @@ class BatchResult:
 
 
 def _per_case(name, value, t, cases):
-    """A signal for every case: shared (number, (N,) array, callable) or per case ((cases, N))."""
+    """A signal for every case: shared (number, (N,) array, callable: one row) or per case
+    ((cases, N))."""
     if not callable(value):
         arr = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
         if arr.ndim == 2:
@@ -335,8 +336,7 @@ def _per_case(name, value, t, cases):
                     f"got {arr.shape}")
             rows = [_arrays.signal(f"{name}[{i}]", arr[i], t) for i in range(cases)]
             return np.ascontiguousarray(np.stack(rows))
-    one = _arrays.signal(name, value, t)
-    return np.ascontiguousarray(np.broadcast_to(one, (cases, t.shape[0])))
+    return _arrays.signal(name, value, t)[None, :]  # one row, shared by every case
 
 
 def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1,
@@ -432,7 +432,8 @@ def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1
             raise InvalidParameterError("tube: expected (lower, upper)") from exc
         LO, HI = _per_case("tube lower", lo, t, cases), _per_case("tube upper", hi, t, cases)
         if np.any(LO > HI):
-            i, k = np.argwhere(LO > HI)[0]
+            i, k = np.argwhere(np.broadcast_to(LO, (cases, n_steps)) >
+                               np.broadcast_to(HI, (cases, n_steps)))[0]
             raise InvalidParameterError(f"tube: lower > upper in case {i} at step {k}")
     else:
         LO = HI = none

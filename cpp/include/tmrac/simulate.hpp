@@ -164,6 +164,7 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
   ctrl.reset();
   ZohSystem<N> edge_lo = ctrl.reference_discrete();
   ZohSystem<N> edge_hi = edge_lo;
+  const bool edges = out.xr_lower.size() || out.xr_upper.size();
   for (Eigen::Index k = 0; k < steps; ++k) {
     decltype(auto) x = detail::measured_state<N>(plant, n);
     // Without a limit a non-finite x is caught by the step's own input check.
@@ -190,8 +191,10 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
       if (out.theta_c.size()) out.theta_c(j) = ctrl.theta_c();
     }
     const Band& b = ctrl.band();
-    edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
-    edge_hi.advance(ctrl.tube_enabled() ? r(k) + b.upper : r(k));
+    if (edges) {  // the tube edges cost two more reference-model steps: only when recorded
+      edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
+      edge_hi.advance(ctrl.tube_enabled() ? r(k) + b.upper : r(k));
+    }
     plant.advance(u, d.size() != 0 ? d(k) : 0.0);
   }
   ctrl.set_band(band.lower, band.upper);
@@ -247,6 +250,7 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
   ctrl.reset();
   ZohSystem<NR> edge_lo = ctrl.reference_discrete();
   ZohSystem<NR> edge_hi = edge_lo;
+  const bool edges = out.yr_lower.size() || out.yr_upper.size();
   const auto& c_r = ctrl.c_r();
   for (Eigen::Index k = 0; k < steps; ++k) {
     const double y = plant.output();
@@ -273,8 +277,10 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
       if (out.theta_c.size()) out.theta_c(j) = ctrl.theta_c();
     }
     const Band& b = ctrl.band();
-    edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
-    edge_hi.advance(ctrl.tube_enabled() ? r(k) + b.upper : r(k));
+    if (edges) {  // the tube edges cost two more reference-model steps: only when recorded
+      edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
+      edge_hi.advance(ctrl.tube_enabled() ? r(k) + b.upper : r(k));
+    }
     plant.advance(u, d.size() != 0 ? d(k) : 0.0);
   }
   ctrl.set_band(band.lower, band.upper);
