@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <atomic>
 #include <memory>
 #include <optional>
 #include <string>
@@ -78,8 +79,15 @@ void run_fixed(Dyn& ctrl, tmrac::LinearPlant<Eigen::Dynamic>& plant, Args&&... a
   });
 }
 
-tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs) {
+//! A step counter another Python thread can read while simulate() runs.
+struct Progress {
+  std::atomic<long long> steps{0};
+};
+
+tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs,
+                                 Progress* progress = nullptr) {
   tmrac::SimulationOptions o;
+  if (progress) o.progress = &progress->steps;
   o.record_every = record_every;
   o.max_abs = max_abs;
   tmrac::detail::check_options(o);
@@ -250,10 +258,11 @@ void check_signal_names(const std::vector<std::string>& signals,
 py::dict simulate_state_feedback(SF& ctrl, const MatrixXd& A, const VectorXd& b,
                                  const VectorXd& x0, const CRefV& r, const CRefV& lower,
                                  const CRefV& upper, const CRefV& d, Eigen::Index record_every,
-                                 double max_abs, const std::vector<std::string>& signals) {
+                                 double max_abs, const std::vector<std::string>& signals,
+                                 Progress* progress) {
   check_signal_names(signals, kStateFeedbackSignals);
   tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0);
-  const auto opt = options(record_every, max_abs);
+  const auto opt = options(record_every, max_abs, progress);
   const Eigen::Index n = ctrl.order();
   Outputs o{py::dict(), signals, tmrac::recorded_rows(r.size(), opt)};
   tmrac::StateFeedbackRecord rec{
@@ -272,10 +281,11 @@ py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b
                                   const CRefV& lower, const CRefV& upper, const CRefV& d,
                                   bool allow_nonminimum_phase, Eigen::Index record_every,
                                   double max_abs, const std::vector<std::string>& signals,
-                                  const MatrixXd& A_m, const VectorXd& b_m, const VectorXd& c_m) {
+                                  const MatrixXd& A_m, const VectorXd& b_m, const VectorXd& c_m,
+                                  Progress* progress) {
   check_signal_names(signals, kOutputFeedbackSignals);
   tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0, c);
-  const auto opt = options(record_every, max_abs);
+  const auto opt = options(record_every, max_abs, progress);
   const Eigen::Index n = ctrl.order();
   const tmrac::StateSpace modelled{A_m, b_m, c_m};
   const tmrac::StateSpace* m = A_m.size() ? &modelled : nullptr;
@@ -454,6 +464,10 @@ PYBIND11_MODULE(_core, m) {
       py::arg("A"), py::arg("b"), py::arg("c"), py::arg("ctrl"),
       py::arg("allow_nonminimum_phase") = false);
 
+  py::class_<Progress>(m, "Progress", "Steps done by a running simulate (read from another thread).")
+      .def(py::init<>())
+      .def_property_readonly("steps", [](const Progress& p) { return p.steps.load(); });
+
   py::enum_<tmrac::StepStatus>(m, "StepStatus")
       .value("ok", tmrac::StepStatus::ok)
       .value("invalid_input", tmrac::StepStatus::invalid_input)
@@ -531,7 +545,7 @@ PYBIND11_MODULE(_core, m) {
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
         py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
         py::arg("record_every"), py::arg("max_abs"), py::arg("signals"), py::arg("A_m"),
-        py::arg("b_m"), py::arg("c_m"));
+        py::arg("b_m"), py::arg("c_m"), py::arg("progress") = nullptr);
 
   m.def("simulate_many_state_feedback", &simulate_many<SF>, py::arg("ctrls"), py::arg("A"),
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
@@ -544,5 +558,6 @@ PYBIND11_MODULE(_core, m) {
 
   m.def("simulate_state_feedback", &simulate_state_feedback, py::arg("ctrl"), py::arg("A"),
         py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"), py::arg("upper"),
-        py::arg("d"), py::arg("record_every"), py::arg("max_abs"), py::arg("signals"));
+        py::arg("d"), py::arg("record_every"), py::arg("max_abs"), py::arg("signals"),
+        py::arg("progress") = nullptr);
 }

@@ -175,10 +175,25 @@ def _describe(cfg):
             f"{cfg.n_steps} steps (t_final = {cfg.t_final:g} s), r = {r}")
 
 
+def _bar(done, total, width=30):
+    filled = int(width * done / total) if total else width
+    return "[" + "#" * filled + "-" * (width - filled) + f"] {done}/{total}"
+
+
 def _timed(args, label, fn):
+    """Runs fn(progress) with a progress bar on an interactive stderr."""
     _progress(args, f"{label}: running")
     start = time.perf_counter()
-    out = fn()
+    live = not args.quiet and sys.stderr.isatty()
+
+    def progress(done, total):
+        if live:
+            print(f"\rtmrac: {label}: {_bar(done, total)} steps", end="", file=sys.stderr,
+                  flush=True)
+
+    out = fn(progress if live else None)
+    if live:
+        print(file=sys.stderr)
     _progress(args, f"{label}: done in {time.perf_counter() - start:.2f} s")
     return out
 
@@ -201,7 +216,7 @@ def _cmd_run(args):
     stem = _stem(args.config)
     if cfg.sweep is not None:
         return _run_sweep(cfg, args, stem, plot)
-    res = _timed(args, f"{stem}: {cfg.n_steps} steps", cfg.simulate)
+    res = _timed(args, f"{stem}: {cfg.n_steps} steps", lambda p: cfg.simulate(progress=p))
     label = "tube" if cfg.tube else "classical"
     print(f"{stem}: {_describe(cfg)}")
     print(_summary_table({label: res}))
@@ -229,7 +244,8 @@ def _cmd_compare(args):
     os.makedirs(args.outdir, exist_ok=True)
     stem = _stem(args.config)
     tube_ctrl = cfg.controller()
-    tube = _timed(args, f"{stem} (tube): {cfg.n_steps} steps", lambda: cfg.simulate(tube_ctrl))
+    tube = _timed(args, f"{stem} (tube): {cfg.n_steps} steps",
+                  lambda p: cfg.simulate(tube_ctrl, progress=p))
     if cfg.r.is_constant:
         # The paper's fair comparison: the classical reference is r + u_c(T), so both runs
         # settle on the same reference trajectory. tube_ctrl.uc is the last step's u_c, also
@@ -240,7 +256,8 @@ def _cmd_compare(args):
         r_classical = None  # a time-varying r has no single adjusted value: same r for both
         note = f"classical run with the same {cfg.r.kind} r (no adjustment for a varying r)"
     classical = _timed(args, f"{stem} (classical): {cfg.n_steps} steps",
-                       lambda: cfg.simulate(cfg.controller(tube=None), r=r_classical))
+                       lambda p: cfg.simulate(cfg.controller(tube=None), r=r_classical,
+                                              progress=p))
     table = _summary_table({"tube": tube, "classical": classical})
     print(f"{stem}: {_describe(cfg)}")
     print(f"({note})")
@@ -298,7 +315,7 @@ def _run_sweep(cfg, args, stem, plot):
             # simulate_many counts cases within its batch; report them in the whole sweep.
             msg = re.sub(r"case (\d+)", lambda m: f"case {int(m.group(1)) + lo}", str(exc))
             raise SimulationError(f"sweep of {sw.parameter}: {msg}") from exc
-        _progress(args, f"{stem}: {hi}/{total} cases ({time.perf_counter() - start:.2f} s)")
+        _progress(args, f"{stem}: {_bar(hi, total)} cases ({time.perf_counter() - start:.2f} s)")
     metrics = {k: np.concatenate([getattr(p, k) for p in parts])
                for k in ("effort", "peak_abs_u", "final_abs_e", "rms_e")}
     signals = {k: np.concatenate([p.signals[k] for p in parts]) for k in parts[0].signals}

@@ -505,8 +505,9 @@ class Config:
         cls = StateFeedbackTMRAC if self.kind == "state" else OutputFeedbackTMRAC
         return cls(self.reference, **kw)
 
-    def simulate(self, ctrl=None, r=None):
-        """:func:`tmrac.simulate` of this config (``ctrl``/``r`` replace the config's).
+    def simulate(self, ctrl=None, r=None, progress=None):
+        """:func:`tmrac.simulate` of this config (``ctrl``/``r`` replace the config's;
+        ``progress`` is passed on).
 
         Raises
         ------
@@ -523,7 +524,8 @@ class Config:
             return simulate(self.plant, ctrl, r=r, t_final=self.t_final,
                             d=self.d.for_simulate(t), record_every=self.record_every,
                             max_abs=self.max_abs,
-                            allow_nonminimum_phase=self.allow_nonminimum_phase)
+                            allow_nonminimum_phase=self.allow_nonminimum_phase,
+                            progress=progress)
         except InvalidParameterError as exc:
             raise self.invalid(exc) from exc
 

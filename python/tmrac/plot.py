@@ -84,3 +84,7 @@ def regressor_and_gains(res, title=None):
         fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+#: The paper's comparison figure: ``compare(tube_run, classical_run)``.
+compare = tube_comparison

@@ -81,6 +81,12 @@ class SimulationResult:
             "final_abs_e": float(np.linalg.norm(self.e[-1])),
         }
 
+    def plot(self, classical=None, **kwargs):
+        """:func:`tmrac.plot.tube_comparison` of this run (and a classical one to compare)."""
+        from . import plot
+
+        return plot.tube_comparison(self, classical, **kwargs)
+
 
 @dataclass(frozen=True)
 class OutputFeedbackResult:
@@ -125,6 +131,7 @@ class OutputFeedbackResult:
 
     n_steps = SimulationResult.n_steps
     effort = SimulationResult.effort
+    plot = SimulationResult.plot
 
     def summary(self) -> dict:
         """Peak |u|, ∫u² over the first second and the whole run, final |e|."""
@@ -134,6 +141,28 @@ class OutputFeedbackResult:
             "effort_total": self.effort(),
             "final_abs_e": float(abs(self.e[-1])),
         }
+
+
+def _run(call, progress, n_steps):
+    """call(progress_counter); with a progress callback, in a worker thread while this one
+    reports (the C++ loop releases the GIL)."""
+    if progress is None:
+        return call(None)
+    if not callable(progress):
+        raise InvalidParameterError("progress: expected a callable (done, total)")
+    import concurrent.futures
+
+    counter = _core.Progress()
+    with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
+        job = pool.submit(call, counter)
+        while True:
+            try:
+                out = job.result(timeout=0.2)
+                break
+            except concurrent.futures.TimeoutError:
+                progress(counter.steps, n_steps)
+    progress(n_steps, n_steps)
+    return out
 
 
 def _reject_transfer_function(obj, name):
@@ -174,7 +203,7 @@ def _signal_list(signals, known):
 
 
 def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=False,
-             record_every=1, max_abs=np.inf, signals=None):
+             record_every=1, max_abs=np.inf, signals=None, progress=None):
     """Run plant and controller in closed loop for ``N = round(t_final / dt)`` steps.
 
     Both start from their initial states (the controller is reset first); the
@@ -208,6 +237,10 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     signals : sequence of str, optional
         Record only these signals (names as in the result); the others are ``None``.
         Default: all.
+    progress : callable, optional
+        ``progress(steps_done, steps_total)``, called about every 0.2 s from the calling
+        thread while the C++ loop runs in another, and once at the end (e.g. to draw a
+        progress bar). Default: none, and the loop runs in the calling thread.
 
     Returns
     -------
@@ -273,18 +306,19 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
                 "(see LinearPlant.from_transfer_function)"
             )
         names = _signal_list(signals, _OF_SIGNALS)
-        out = _core.simulate_output_feedback(ctrl, plant.A, plant.b, plant.c, plant.x0, r_arr,
-                                             *band, d_arr, bool(allow_nonminimum_phase),
-                                             every, max_abs, names,
-                                             *((plant.modelled.A, plant.modelled.b,
-                                                plant.modelled.c) if plant.modelled is not None
-                                               else (np.zeros((0, 0)), np.zeros(0), np.zeros(0))))
+        modelled = ((plant.modelled.A, plant.modelled.b, plant.modelled.c)
+                    if plant.modelled is not None else (np.zeros((0, 0)), np.zeros(0), np.zeros(0)))
+        out = _run(lambda p: _core.simulate_output_feedback(
+            ctrl, plant.A, plant.b, plant.c, plant.x0, r_arr, *band, d_arr,
+            bool(allow_nonminimum_phase), every, max_abs, names, *modelled, p),
+            progress, n_steps)
         return OutputFeedbackResult(**common, **{k: out.get(k) for k in _OF_SIGNALS})
     if allow_nonminimum_phase:
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
     names = _signal_list(signals, _SF_SIGNALS)
-    out = _core.simulate_state_feedback(ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr,
-                                        every, max_abs, names)
+    out = _run(lambda p: _core.simulate_state_feedback(
+        ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr, every, max_abs, names, p),
+        progress, n_steps)
     return SimulationResult(**common, **{k: out.get(k) for k in _SF_SIGNALS})
 
 

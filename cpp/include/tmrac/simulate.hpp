@@ -4,6 +4,7 @@
 
 #include <Eigen/Dense>
 
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -52,6 +53,9 @@ struct SimulationOptions {
   double max_abs{std::numeric_limits<double>::infinity()};
   //! Record every k-th step only (rows = ceil(steps / record_every)).
   Eigen::Index record_every{1};
+  //! If set, the number of steps done so far, updated every 1024 steps (and at the
+  //! end), for another thread to show progress.
+  std::atomic<long long>* progress{nullptr};
 };
 
 //! Rows a record needs for a run of `steps` steps.
@@ -190,6 +194,7 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
       if (out.S.size()) out.S(j) = ctrl.S();
       if (out.theta_c.size()) out.theta_c(j) = ctrl.theta_c();
     }
+    if (options.progress && (k & 1023) == 0) options.progress->store(k, std::memory_order_relaxed);
     const Band& b = ctrl.band();
     if (edges) {  // the tube edges cost two more reference-model steps: only when recorded
       edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
@@ -198,6 +203,7 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
     plant.advance(u, d.size() != 0 ? d(k) : 0.0);
   }
   ctrl.set_band(band.lower, band.upper);
+  if (options.progress) options.progress->store(steps, std::memory_order_relaxed);
 }
 
 //! Row k holds the values at t_k = k h, before the update of step k.
@@ -276,6 +282,7 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
       if (out.uc.size()) out.uc(j) = ctrl.uc();
       if (out.theta_c.size()) out.theta_c(j) = ctrl.theta_c();
     }
+    if (options.progress && (k & 1023) == 0) options.progress->store(k, std::memory_order_relaxed);
     const Band& b = ctrl.band();
     if (edges) {  // the tube edges cost two more reference-model steps: only when recorded
       edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
@@ -284,6 +291,7 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
     plant.advance(u, d.size() != 0 ? d(k) : 0.0);
   }
   ctrl.set_band(band.lower, band.upper);
+  if (options.progress) options.progress->store(steps, std::memory_order_relaxed);
 }
 
 }  // namespace tmrac
