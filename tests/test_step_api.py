@@ -97,3 +97,27 @@ def test_diverging_loop_raises_with_step():
     plant = tmrac.LinearPlant([[1.0]], [0.5], x0=[1e150])
     with pytest.raises(tmrac.SimulationError, match=r"^step \d+"):
         tmrac.simulate(plant, ctrl, r=1.0, t_final=1.0)
+
+
+def test_summary_of_a_decimated_run_has_no_efforts():
+    ctrl = example1_controller()
+    plant = tmrac.LinearPlant([[1.0]], [0.5])
+    full = tmrac.simulate(plant, ctrl, r=3.0, t_final=2.0).summary()
+    thin = tmrac.simulate(plant, ctrl, r=3.0, t_final=2.0, record_every=10).summary()
+    assert set(full) == {"peak_abs_u", "effort_1s", "effort_total", "final_abs_e"}
+    assert set(thin) == {"peak_abs_u", "final_abs_e"}
+    assert thin["peak_abs_u"] <= full["peak_abs_u"]
+
+
+def test_submodules_load_on_first_use():
+    import importlib
+
+    assert tmrac.examples is importlib.import_module("tmrac.examples")
+    assert callable(tmrac.examples.example1)
+    with pytest.raises(AttributeError):
+        tmrac.no_such_module
+
+
+def test_zero_b_r_rejected():
+    with pytest.raises(tmrac.InvalidParameterError, match=r"^b_r\b"):
+        tmrac.ReferenceModel([[-1.0]], [0.0])

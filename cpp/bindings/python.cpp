@@ -324,7 +324,7 @@ tmrac::ControllerState make_state(const VectorXd& xr, const VectorXd& theta_i, d
 template <class Class>
 void bind_common(Class& cls) {
   using C = typename Class::type;
-  cls.def("reset", &C::reset)
+  cls.def("reset", &C::reset, "Back to the initial state given at construction.")
       .def("_set_band", &C::set_band, py::arg("lower"), py::arg("upper"))
       .def_property_readonly("order", &C::order)
       .def_property_readonly("dt", &C::dt)
@@ -499,13 +499,18 @@ PYBIND11_MODULE(_core, m) {
           [](SF& c, const py::array_t<double, py::array::c_style | py::array::forcecast>& x,
              double r) {
             if (x.ndim() != 1 || x.shape(0) != c.order()) {
-              throw tmrac::InvalidParameter(
-                  "x", "expected a vector of " + std::to_string(c.order()) + " entries, got " +
-                           std::to_string(x.size()));
+              std::string shape = "(";
+              for (py::ssize_t i = 0; i < x.ndim(); ++i) {
+                shape += (i ? ", " : "") + std::to_string(x.shape(i));
+              }
+              shape += x.ndim() == 1 ? ",)" : ")";
+              throw tmrac::InvalidParameter("x", "expected shape (" + std::to_string(c.order()) +
+                                                     ",), got " + shape);
             }
             return c.step(Eigen::Map<const VectorXd>(x.data(), c.order()), r);
           },
-          py::arg("x"), py::arg("r"))
+          py::arg("x"), py::arg("r"),
+          "u for the measured state x and reference r; advances the controller (SPEC §5).")
       .def_property_readonly("P", &SF::P)
       .def_property_readonly("e", [](const SF& c) { return VectorXd(c.e()); })
       .def_property_readonly("xr", [](const SF& c) { return VectorXd(c.xr()); })
@@ -531,7 +536,8 @@ PYBIND11_MODULE(_core, m) {
            py::arg("dt"), py::arg("tube"), py::arg("gamma_i"), py::arg("gamma_p"),
            py::arg("gamma_c"), py::arg("eps"), py::arg("sign"), py::arg("theta0"),
            py::arg("theta_c0"), py::arg("xr0"), py::arg("options") = py::dict())
-      .def("step", &OF::step, py::arg("y"), py::arg("r"))
+      .def("step", &OF::step, py::arg("y"), py::arg("r"),
+           "u for the measured output y and reference r; advances the controller (SPEC §5).")
       .def_property_readonly("lam", &OF::lambda)
       .def_property_readonly("c_r", [](const OF& c) { return c.reference().c; })
       .def_property_readonly("Phi_f", [](const OF& c) { return MatrixXd(c.filter_discrete().Phi()); })

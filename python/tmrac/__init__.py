@@ -11,6 +11,17 @@ from .controllers import BadSampleError, OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant, ReferenceModel
 from .simulation import BatchResult, OutputFeedbackResult, SimulationResult, simulate, simulate_many
 
+_LAZY = ("examples", "plot", "config", "cli")  # plot needs matplotlib: import on first use
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'tmrac' has no attribute {name!r}")
+
+
 __all__ = [
     "BadSampleError",
     "BatchResult",

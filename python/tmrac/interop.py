@@ -55,11 +55,13 @@ def siso_state_space(sys, name, need_output=True):
 
 
 def to_control(ctrl, name="tmrac"):
-    """The controller as a discrete-time ``control.NonlinearIOSystem`` with ``dt = ctrl.dt``.
+    """``(sys, x0)``: the controller as a discrete-time ``control.NonlinearIOSystem`` with
+    ``dt = ctrl.dt``, and the initial value of its states.
 
     Inputs: the measured state ``x[0..n-1]`` (state feedback) or ``y`` (output feedback),
     then ``r``. Output: ``u``. States: the controller's adapted state
-    ``[xr, theta_i, theta_c, x1, x2, u_last]``, starting from its current state. The
+    ``[xr, theta_i, theta_c, x1, x2, u_last]``; ``x0`` is the controller's *current*
+    state (call ``ctrl.reset()`` first to start from the initial one). The
     system steps a private copy of ``ctrl``, which is left untouched; interconnected with a
     plant discretised by ZOH at the same ``dt``, python-control's ``input_output_response``
     reproduces :func:`tmrac.simulate`.

@@ -60,6 +60,11 @@ class SimulationResult:
         """Rows recorded."""
         return self.t.shape[0]
 
+    def __repr__(self):
+        kind = "tube" if self.tube else "classical"
+        return (f"{type(self).__name__}({self.n_steps} rows, dt={self.dt}, {kind}, "
+                f"record_every={self.record_every})")
+
     def effort(self, t_end=None) -> float:
         """:math:`\\int_0^{t_{end}} u^2 dt` with u held on each step (the sum is exact).
 
@@ -73,13 +78,17 @@ class SimulationResult:
         return float(np.sum(self.u[:k] ** 2) * self.dt)
 
     def summary(self) -> dict:
-        """Peak |u|, ∫u² over the first second and the whole run, final |e|."""
-        return {
-            "peak_abs_u": float(np.max(np.abs(self.u))),
-            "effort_1s": self.effort(min(1.0, self.t[-1] + self.dt)),
-            "effort_total": self.effort(),
-            "final_abs_e": float(np.linalg.norm(self.e[-1])),
-        }
+        """Peak |u|, ∫u² over the first second and the whole run, final |e|.
+
+        The two efforts need every step: a run with ``record_every > 1`` gives only
+        ``peak_abs_u`` (over the recorded steps) and ``final_abs_e``.
+        """
+        out = {"peak_abs_u": float(np.max(np.abs(self.u)))}
+        if self.record_every == 1:
+            out["effort_1s"] = self.effort(min(1.0, self.t[-1] + self.dt))
+            out["effort_total"] = self.effort()
+        out["final_abs_e"] = float(np.linalg.norm(self.e[-1]))
+        return out
 
     def plot(self, classical=None, **kwargs):
         """:func:`tmrac.plot.tube_comparison` of this run (and a classical one to compare)."""
@@ -130,17 +139,18 @@ class OutputFeedbackResult:
     meta: dict = field(default_factory=dict)
 
     n_steps = SimulationResult.n_steps
+    __repr__ = SimulationResult.__repr__
     effort = SimulationResult.effort
     plot = SimulationResult.plot
 
     def summary(self) -> dict:
-        """Peak |u|, ∫u² over the first second and the whole run, final |e|."""
-        return {
-            "peak_abs_u": float(np.max(np.abs(self.u))),
-            "effort_1s": self.effort(min(1.0, self.t[-1] + self.dt)),
-            "effort_total": self.effort(),
-            "final_abs_e": float(abs(self.e[-1])),
-        }
+        """As :meth:`SimulationResult.summary`."""
+        out = {"peak_abs_u": float(np.max(np.abs(self.u)))}
+        if self.record_every == 1:
+            out["effort_1s"] = self.effort(min(1.0, self.t[-1] + self.dt))
+            out["effort_total"] = self.effort()
+        out["final_abs_e"] = float(abs(self.e[-1]))
+        return out
 
 
 def _run(call, progress, n_steps):

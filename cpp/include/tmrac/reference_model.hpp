@@ -21,6 +21,7 @@ struct ReferenceModel {
     check::hurwitz(A, "A_r");
     check::shape(b, A.rows(), 1, "b_r");
     check::finite(b, "b_r");
+    if (b.isZero(0.0)) throw InvalidParameter("b_r", "must not be zero (u_r would not act)");
     if (c.size() != 0) {
       check::shape(c, A.rows(), 1, "c_r");
       check::finite(c, "c_r");
