@@ -78,7 +78,9 @@ inline void check_output_plant(const StateSpace& plant, const ReferenceModel& re
 //! The constructor validates and allocates (it throws InvalidParameter);
 //! step() neither allocates nor throws.
 template <int N = Eigen::Dynamic, int NR = Eigen::Dynamic>
-class OutputFeedbackTMRAC {
+class OutputFeedbackTMRAC
+    : public AdaptationAccessors<OutputFeedbackTMRAC<N, NR>,
+                                 N == Eigen::Dynamic ? Eigen::Dynamic : 2 * N> {
  public:
   static constexpr int NF = N == Eigen::Dynamic ? Eigen::Dynamic : N - 1;
   static constexpr int M = N == Eigen::Dynamic ? Eigen::Dynamic : 2 * N;
@@ -168,8 +170,6 @@ class OutputFeedbackTMRAC {
     status_ = StepStatus::ok;
   }
 
-  bool set_band(double lower, double upper) noexcept { return core_.set_band(lower, upper); }
-
   //! The adapted state, to be saved. Allocates.
   ControllerState state() const {
     ControllerState s;
@@ -201,16 +201,6 @@ class OutputFeedbackTMRAC {
   // Configuration.
   Eigen::Index order() const noexcept { return n_; }
   double dt() const noexcept { return dt_; }
-  bool tube_enabled() const noexcept { return core_.tube_enabled(); }
-  int parametrization() const noexcept { return core_.parametrization(); }
-  double u_max() const noexcept { return core_.u_max(); }
-  //! u before the actuator limit (equal to u without one).
-  double u_command() const noexcept { return core_.u_command(); }
-  //! What hedging added to the reference model's input this step.
-  double hedge() const noexcept { return core_.hedge(); }
-  const Band& band() const noexcept { return core_.band(); }
-  int sign() const noexcept { return core_.sign(); }
-  double eps() const noexcept { return core_.eps(); }
   const Eigen::VectorXd& lambda() const noexcept { return lambda_; }
   const ReferenceModel& reference() const noexcept { return reference_; }
   const ZohSystem<NR>& reference_discrete() const noexcept { return ref_; }
@@ -223,20 +213,12 @@ class OutputFeedbackTMRAC {
   double e() const noexcept { return e_; }
   double yr() const noexcept { return yr_; }
   const Regressor& omega() const noexcept { return omega_; }
-  const Regressor& eta() const noexcept { return core_.eta(); }
-  const Regressor& theta() const noexcept { return core_.theta(); }
-  double theta_c() const noexcept { return core_.theta_c(); }
-  double v() const noexcept { return core_.v(); }
-  double ua() const noexcept { return core_.ua(); }
-  double uc() const noexcept { return core_.uc(); }
   double u() const noexcept { return u_; }
 
   // Internal state carried to the next step.
   const ReferenceState& xr_state() const noexcept { return ref_.state(); }
   const FilterState& x1_state() const noexcept { return filter_u_.state(); }
   const FilterState& x2_state() const noexcept { return filter_y_.state(); }
-  const Regressor& theta_i_state() const noexcept { return core_.law().theta_i(); }
-  double theta_c_state() const noexcept { return core_.correction().value(); }
 
  private:
   static Eigen::Index checked_order(Eigen::Index order) {
@@ -265,6 +247,7 @@ class OutputFeedbackTMRAC {
 
   template <int, int>
   friend class OutputFeedbackTMRAC;
+  friend class AdaptationAccessors<OutputFeedbackTMRAC<N, NR>, M>;
 
   Eigen::Index n_;
   ReferenceModel reference_;

@@ -132,6 +132,43 @@ decltype(auto) measured_state(const LinearPlant<NP>& plant, Eigen::Index n) {
   }
 }
 
+//! What both simulate() loops do around the step: the divergence check,
+//! the tube edges (the reference model driven by r + u_c^- and r + u_c^+),
+//! progress, and restoring the band at the end. Built after ctrl.reset().
+template <class Ctrl, class Edge>
+struct LoopSupport {
+  Ctrl& ctrl;
+  const SimulationOptions& options;
+  const Band band;  // the controller's own, restored at the end
+  Edge lo, hi;
+  const bool edges;
+
+  LoopSupport(Ctrl& c, const SimulationOptions& o, bool record_edges)
+      : ctrl(c), options(o), band(c.band()), lo(c.reference_discrete()), hi(lo),
+        edges(record_edges) {}
+
+  void check(Eigen::Index k, double u) {
+    if (ctrl.status() != StepStatus::ok || !(std::abs(u) <= options.max_abs)) {
+      ctrl.set_band(band.lower, band.upper);
+      throw_diverged(k, ctrl.status(), options);
+    }
+  }
+
+  void advance(Eigen::Index k, double r) {
+    if (options.progress && (k & 1023) == 0) options.progress->store(k, std::memory_order_relaxed);
+    if (edges) {  // two more reference-model steps: only when recorded
+      const Band& b = ctrl.band();
+      lo.advance(ctrl.tube_enabled() ? r + b.lower : r);
+      hi.advance(ctrl.tube_enabled() ? r + b.upper : r);
+    }
+  }
+
+  void finish(Eigen::Index steps) {
+    ctrl.set_band(band.lower, band.upper);
+    if (options.progress) options.progress->store(steps, std::memory_order_relaxed);
+  }
+};
+
 }  // namespace detail
 
 //! The plant may have more states than the controller (unmodelled
@@ -162,30 +199,25 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
   rows(out.u, 1, "u"), rows(out.ua, 1, "ua"), rows(out.uc, 1, "uc"), rows(out.S, 1, "S");
   rows(out.theta_c, 1, "theta_c");
 
-  const Band band = ctrl.band();
   const bool limited = std::isfinite(options.max_abs);
   plant.reset();
   ctrl.reset();
-  ZohSystem<N> edge_lo = ctrl.reference_discrete();
-  ZohSystem<N> edge_hi = edge_lo;
-  const bool edges = out.xr_lower.size() || out.xr_upper.size();
+  detail::LoopSupport<StateFeedbackTMRAC<N>, ZohSystem<N>> loop(
+      ctrl, options, out.xr_lower.size() || out.xr_upper.size());
   for (Eigen::Index k = 0; k < steps; ++k) {
     decltype(auto) x = detail::measured_state<N>(plant, n);
     // Without a limit a non-finite x is caught by the step's own input check.
     if (limited) detail::check_sample(k, x, 0.0, options, "x");
     if (banded) ctrl.set_band(lower(k), upper(k));
     const double u = ctrl.step(x, r(k));
-    if (ctrl.status() != StepStatus::ok || !(std::abs(u) <= options.max_abs)) {
-      ctrl.set_band(band.lower, band.upper);
-      detail::throw_diverged(k, ctrl.status(), options);
-    }
+    loop.check(k, u);
     if (k % every == 0) {
       const Eigen::Index j = k / every;
       if (out.x.size()) out.x.row(j) = x.transpose();
       if (out.xr.size()) out.xr.row(j) = ctrl.xr().transpose();
       if (out.e.size()) out.e.row(j) = ctrl.e().transpose();
-      if (out.xr_lower.size()) out.xr_lower.row(j) = edge_lo.state().transpose();
-      if (out.xr_upper.size()) out.xr_upper.row(j) = edge_hi.state().transpose();
+      if (out.xr_lower.size()) out.xr_lower.row(j) = loop.lo.state().transpose();
+      if (out.xr_upper.size()) out.xr_upper.row(j) = loop.hi.state().transpose();
       if (out.omega.size()) out.omega.row(j) = ctrl.omega().transpose();
       if (out.theta.size()) out.theta.row(j) = ctrl.theta().transpose();
       if (out.u.size()) out.u(j) = u;
@@ -194,16 +226,10 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
       if (out.S.size()) out.S(j) = ctrl.S();
       if (out.theta_c.size()) out.theta_c(j) = ctrl.theta_c();
     }
-    if (options.progress && (k & 1023) == 0) options.progress->store(k, std::memory_order_relaxed);
-    const Band& b = ctrl.band();
-    if (edges) {  // the tube edges cost two more reference-model steps: only when recorded
-      edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
-      edge_hi.advance(ctrl.tube_enabled() ? r(k) + b.upper : r(k));
-    }
+    loop.advance(k, r(k));
     plant.advance(u, d.size() != 0 ? d(k) : 0.0);
   }
-  ctrl.set_band(band.lower, band.upper);
-  if (options.progress) options.progress->store(steps, std::memory_order_relaxed);
+  loop.finish(steps);
 }
 
 //! Row k holds the values at t_k = k h, before the update of step k.
@@ -250,23 +276,18 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
   rows(out.u, 1, "u"), rows(out.ua, 1, "ua"), rows(out.uc, 1, "uc");
   rows(out.theta_c, 1, "theta_c");
 
-  const Band band = ctrl.band();
   const bool limited = std::isfinite(options.max_abs);
   plant.reset();
   ctrl.reset();
-  ZohSystem<NR> edge_lo = ctrl.reference_discrete();
-  ZohSystem<NR> edge_hi = edge_lo;
-  const bool edges = out.yr_lower.size() || out.yr_upper.size();
+  detail::LoopSupport<OutputFeedbackTMRAC<N, NR>, ZohSystem<NR>> loop(
+      ctrl, options, out.yr_lower.size() || out.yr_upper.size());
   const auto& c_r = ctrl.c_r();
   for (Eigen::Index k = 0; k < steps; ++k) {
     const double y = plant.output();
     if (limited) detail::check_sample(k, plant.state(), y, options, "y");
     if (banded) ctrl.set_band(lower(k), upper(k));
     const double u = ctrl.step(y, r(k));
-    if (ctrl.status() != StepStatus::ok || !(std::abs(u) <= options.max_abs)) {
-      ctrl.set_band(band.lower, band.upper);
-      detail::throw_diverged(k, ctrl.status(), options);
-    }
+    loop.check(k, u);
     if (k % every == 0) {
       const Eigen::Index j = k / every;
       if (out.x.size()) out.x.row(j) = plant.state().transpose();
@@ -275,23 +296,17 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
       if (out.y.size()) out.y(j) = y;
       if (out.yr.size()) out.yr(j) = ctrl.yr();
       if (out.e.size()) out.e(j) = ctrl.e();
-      if (out.yr_lower.size()) out.yr_lower(j) = c_r.dot(edge_lo.state());
-      if (out.yr_upper.size()) out.yr_upper(j) = c_r.dot(edge_hi.state());
+      if (out.yr_lower.size()) out.yr_lower(j) = c_r.dot(loop.lo.state());
+      if (out.yr_upper.size()) out.yr_upper(j) = c_r.dot(loop.hi.state());
       if (out.u.size()) out.u(j) = u;
       if (out.ua.size()) out.ua(j) = ctrl.ua();
       if (out.uc.size()) out.uc(j) = ctrl.uc();
       if (out.theta_c.size()) out.theta_c(j) = ctrl.theta_c();
     }
-    if (options.progress && (k & 1023) == 0) options.progress->store(k, std::memory_order_relaxed);
-    const Band& b = ctrl.band();
-    if (edges) {  // the tube edges cost two more reference-model steps: only when recorded
-      edge_lo.advance(ctrl.tube_enabled() ? r(k) + b.lower : r(k));
-      edge_hi.advance(ctrl.tube_enabled() ? r(k) + b.upper : r(k));
-    }
+    loop.advance(k, r(k));
     plant.advance(u, d.size() != 0 ? d(k) : 0.0);
   }
-  ctrl.set_band(band.lower, band.upper);
-  if (options.progress) options.progress->store(steps, std::memory_order_relaxed);
+  loop.finish(steps);
 }
 
 }  // namespace tmrac

@@ -25,7 +25,9 @@ struct StateFeedbackParameters : AdaptationParameters {
 //! The constructor validates and allocates (it throws InvalidParameter);
 //! step() neither allocates nor throws.
 template <int N = Eigen::Dynamic>
-class StateFeedbackTMRAC {
+class StateFeedbackTMRAC
+    : public AdaptationAccessors<StateFeedbackTMRAC<N>,
+                                 N == Eigen::Dynamic ? Eigen::Dynamic : N + 1> {
  public:
   static constexpr int M = N == Eigen::Dynamic ? Eigen::Dynamic : N + 1;
   using State = Eigen::Matrix<double, N, 1>;
@@ -103,10 +105,6 @@ class StateFeedbackTMRAC {
     status_ = StepStatus::ok;
   }
 
-  //! Moves the band between steps; an invalid band (non-finite or
-  //! lower > upper) is refused and the old one kept.
-  bool set_band(double lower, double upper) noexcept { return core_.set_band(lower, upper); }
-
   //! The adapted state, to be saved. Allocates.
   ControllerState state() const {
     ControllerState s;
@@ -132,16 +130,6 @@ class StateFeedbackTMRAC {
   // Configuration.
   Eigen::Index order() const noexcept { return n_; }
   double dt() const noexcept { return dt_; }
-  bool tube_enabled() const noexcept { return core_.tube_enabled(); }
-  int parametrization() const noexcept { return core_.parametrization(); }
-  double u_max() const noexcept { return core_.u_max(); }
-  //! u before the actuator limit (equal to u without one).
-  double u_command() const noexcept { return core_.u_command(); }
-  //! What hedging added to the reference model's input this step.
-  double hedge() const noexcept { return core_.hedge(); }
-  const Band& band() const noexcept { return core_.band(); }
-  int sign() const noexcept { return core_.sign(); }
-  double eps() const noexcept { return core_.eps(); }
   const Eigen::MatrixXd& P() const noexcept { return P_; }
   const ReferenceModel& reference() const noexcept { return reference_; }
   //! The discretised reference model, in its current state.
@@ -154,22 +142,15 @@ class StateFeedbackTMRAC {
   const State& xr() const noexcept { return xr_; }
   double S() const noexcept { return core_.S(); }
   const Regressor& omega() const noexcept { return omega_; }
-  const Regressor& eta() const noexcept { return core_.eta(); }
-  const Regressor& theta() const noexcept { return core_.theta(); }
-  double theta_c() const noexcept { return core_.theta_c(); }
-  double v() const noexcept { return core_.v(); }
-  double ua() const noexcept { return core_.ua(); }
-  double uc() const noexcept { return core_.uc(); }
   double u() const noexcept { return u_; }
 
   // Internal state carried to the next step.
   const State& xr_state() const noexcept { return ref_.state(); }
-  const Regressor& theta_i_state() const noexcept { return core_.law().theta_i(); }
-  double theta_c_state() const noexcept { return core_.correction().value(); }
 
  private:
   template <int>
   friend class StateFeedbackTMRAC;
+  friend class AdaptationAccessors<StateFeedbackTMRAC<N>, M>;
 
   static Eigen::Index checked_order(const ReferenceModel& reference) {
     check::order<N>(reference.order(), "A_r");

@@ -185,4 +185,46 @@ class TubeAdaptation {
   double u_cmd_ = 0.0, hedge_ = 0.0;
 };
 
+//! The accessors every controller forwards to its TubeAdaptation (CRTP:
+//! Derived keeps it as the private member core_ and befriends this class).
+template <class Derived, int M>
+class AdaptationAccessors {
+ public:
+  using Regressor = Eigen::Matrix<double, M, 1>;
+
+  //! Moves the band between steps; an invalid band (non-finite or
+  //! lower > upper) is refused and the old one kept.
+  bool set_band(double lower, double upper) noexcept { return core().set_band(lower, upper); }
+
+  // Configuration.
+  bool tube_enabled() const noexcept { return core().tube_enabled(); }
+  int parametrization() const noexcept { return core().parametrization(); }
+  double u_max() const noexcept { return core().u_max(); }
+  const Band& band() const noexcept { return core().band(); }
+  int sign() const noexcept { return core().sign(); }
+  double eps() const noexcept { return core().eps(); }
+
+  // Signals of the last step.
+  //! u before the actuator limit (equal to u without one).
+  double u_command() const noexcept { return core().u_command(); }
+  //! What hedging added to the reference model's input this step.
+  double hedge() const noexcept { return core().hedge(); }
+  const Regressor& eta() const noexcept { return core().eta(); }
+  const Regressor& theta() const noexcept { return core().theta(); }
+  double theta_c() const noexcept { return core().theta_c(); }
+  double v() const noexcept { return core().v(); }
+  double ua() const noexcept { return core().ua(); }
+  double uc() const noexcept { return core().uc(); }
+
+  // Internal state carried to the next step.
+  const Regressor& theta_i_state() const noexcept { return core().law().theta_i(); }
+  double theta_c_state() const noexcept { return core().correction().value(); }
+
+ private:
+  const TubeAdaptation<M>& core() const noexcept {
+    return static_cast<const Derived&>(*this).core_;
+  }
+  TubeAdaptation<M>& core() noexcept { return static_cast<Derived&>(*this).core_; }
+};
+
 }  // namespace tmrac
