@@ -1,4 +1,4 @@
-// The private module tmrac._core: the dynamic-size instantiations, bound thinly.
+// The private module tmrac._core: the controllers at fixed sizes 1..8 (dynamic above), bound thinly.
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -7,11 +7,13 @@
 #include <algorithm>
 #include <atomic>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
 #include <type_traits>
 #include <utility>
+#include <variant>
 
 #include "tmrac/tmrac.hpp"
 
@@ -22,18 +24,12 @@ using CRefV = Eigen::Ref<const VectorXd>;
 
 namespace {
 
-using SF = tmrac::StateFeedbackTMRAC<Eigen::Dynamic>;
-using OF = tmrac::OutputFeedbackTMRAC<Eigen::Dynamic, Eigen::Dynamic>;
-
-py::array_t<double> rows(Eigen::Index steps, Eigen::Index cols) {
-  return py::array_t<double>({static_cast<py::ssize_t>(steps), static_cast<py::ssize_t>(cols)});
-}
-
-Eigen::Map<tmrac::RowMatrix> map(py::array_t<double>& a) {
-  return {a.mutable_data(), a.shape(0), a.shape(1)};
-}
-
-Eigen::Map<VectorXd> map_vec(py::array_t<double>& a) { return {a.mutable_data(), a.shape(0)}; }
+template <int N>
+using SFN = tmrac::StateFeedbackTMRAC<N>;
+template <int N>
+using OFN = tmrac::OutputFeedbackTMRAC<N, Eigen::Dynamic>;
+using SF = SFN<Eigen::Dynamic>;
+using OF = OFN<Eigen::Dynamic>;
 
 //! Calls f with std::integral_constant<int, N>: the fixed order for 1..8, else Eigen::Dynamic.
 template <class F>
@@ -51,32 +47,164 @@ decltype(auto) with_order(Eigen::Index n, F&& f) {
   }
 }
 
-//! Runs simulate() on a fixed-size copy of ctrl and plant where the order
-//! allows, then carries the controller's final state back.
-template <class Dyn, class... Args>
-void run_fixed(Dyn& ctrl, tmrac::LinearPlant<Eigen::Dynamic>& plant, Args&&... args) {
-  with_order(ctrl.order(), [&](auto order) {
-    constexpr int N = decltype(order)::value;
-    if constexpr (N == Eigen::Dynamic) {
-      tmrac::simulate(plant, ctrl, std::forward<Args>(args)...);
-    } else {
-      using Fixed = std::conditional_t<std::is_same_v<Dyn, SF>, tmrac::StateFeedbackTMRAC<N>,
-                                       tmrac::OutputFeedbackTMRAC<N, Eigen::Dynamic>>;
-      Fixed fixed(ctrl);
-      try {
-        if (plant.order() == N) {
-          tmrac::LinearPlant<N> fixed_plant(plant);
-          tmrac::simulate(fixed_plant, fixed, std::forward<Args>(args)...);
-        } else {  // a plant with unmodelled dynamics stays dynamic
-          tmrac::simulate(plant, fixed, std::forward<Args>(args)...);
-        }
-      } catch (...) {
-        ctrl = Dyn(fixed);
-        throw;
+//! The compile-time order of a controller type.
+template <class>
+struct order_of;
+template <int N>
+struct order_of<SFN<N>> : std::integral_constant<int, N> {};
+template <int N, int NR>
+struct order_of<tmrac::OutputFeedbackTMRAC<N, NR>> : std::integral_constant<int, N> {};
+
+//! A controller held at its fixed order (1..8), or at Eigen::Dynamic above
+//! that, so every call from Python (step, simulate) runs fixed-size code.
+template <template <int> class C>
+struct Held {
+  using Variant = std::variant<C<1>, C<2>, C<3>, C<4>, C<5>, C<6>, C<7>, C<8>, C<Eigen::Dynamic>>;
+  Variant v;
+
+  explicit Held(C<Eigen::Dynamic>&& dyn) : v(fixed(std::move(dyn))) {}
+
+  template <class F>
+  decltype(auto) visit(F&& f) { return std::visit(std::forward<F>(f), v); }
+  template <class F>
+  decltype(auto) visit(F&& f) const { return std::visit(std::forward<F>(f), v); }
+  Eigen::Index order() const { return visit([](const auto& c) { return c.order(); }); }
+  double dt() const { return visit([](const auto& c) { return c.dt(); }); }
+
+ private:
+  static Variant fixed(C<Eigen::Dynamic>&& dyn) {
+    return with_order(dyn.order(), [&](auto order) {
+      constexpr int N = decltype(order)::value;
+      if constexpr (N == Eigen::Dynamic) {
+        return Variant(std::in_place_index<8>, std::move(dyn));
+      } else {
+        return Variant(std::in_place_index<N - 1>, dyn);
       }
-      ctrl = Dyn(fixed);
+    });
+  }
+};
+using HSF = Held<SFN>;
+using HOF = Held<OFN>;
+
+//! A getter for a property: f(controller) on whichever order is held.
+template <class H, class F>
+auto get(F f) {
+  return [f](const H& h) { return h.visit([&](const auto& c) { return f(c); }); };
+}
+
+// ---- result arrays ----------------------------------------------------------------------------
+
+//! Keeps the memory of dropped result arrays for the next ones. A fresh
+//! array's pages fault in on first touch (with the kernel zeroing each), which
+//! costs more than recording into it; recycled memory is already mapped.
+//! Holds at most kMaxBytes; larger blocks go straight back to the allocator.
+class ArrayPool {
+ public:
+  static constexpr std::size_t kMaxBytes = std::size_t{256} << 20;
+
+  static ArrayPool& instance() {
+    static ArrayPool* pool = new ArrayPool;  // never destroyed: capsules may outlive the module
+    return *pool;
+  }
+
+  double* take(std::size_t count) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (auto it = free_.begin(); it != free_.end(); ++it) {
+        if (it->count == count) {
+          double* p = it->data;
+          cached_ -= count;
+          free_.erase(it);
+          return p;
+        }
+      }
     }
+    return new double[count];  // every entry is written before the array is returned
+  }
+
+  void give(double* data, std::size_t count) {
+    std::vector<double*> drop;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (count * sizeof(double) > kMaxBytes) {
+        drop.push_back(data);
+      } else {
+        free_.push_back({data, count});
+        cached_ += count;
+        while (cached_ * sizeof(double) > kMaxBytes) {  // oldest first
+          drop.push_back(free_.front().data);
+          cached_ -= free_.front().count;
+          free_.erase(free_.begin());
+        }
+      }
+    }
+    for (double* p : drop) delete[] p;
+  }
+
+ private:
+  struct Block {
+    double* data;
+    std::size_t count;
+  };
+  std::mutex mutex_;
+  std::vector<Block> free_;
+  std::size_t cached_ = 0;  // doubles
+};
+
+//! An uninitialised C-contiguous float64 array of `shape` from the pool; its
+//! memory returns to the pool when the last view of it is dropped.
+py::array_t<double> pooled(std::vector<py::ssize_t> shape) {
+  std::size_t count = 1;
+  for (auto d : shape) count *= static_cast<std::size_t>(d);
+  count = std::max<std::size_t>(count, 1);
+  struct Owned {
+    double* data;
+    std::size_t count;
+  };
+  auto* owned = new Owned{ArrayPool::instance().take(count), count};
+  py::capsule owner(owned, [](void* p) {
+    auto* o = static_cast<Owned*>(p);
+    ArrayPool::instance().give(o->data, o->count);
+    delete o;
   });
+  return py::array_t<double>(std::move(shape), owned->data, owner);
+}
+
+//! The data of x if it is already a native, aligned, contiguous float64
+//! vector of length n (no conversion, no allocation), else nullptr.
+const double* float64_vector(py::handle x, Eigen::Index n) {
+  constexpr int kNotSwapped = 0x0200;  // NPY_ARRAY_NOTSWAPPED
+  constexpr int kFlags = py::detail::npy_api::NPY_ARRAY_C_CONTIGUOUS_ |
+                         py::detail::npy_api::NPY_ARRAY_ALIGNED_ | kNotSwapped;
+  if (!py::detail::npy_api::get().PyArray_Check_(x.ptr())) return nullptr;
+  const auto* a = py::detail::array_proxy(x.ptr());
+  if (a->nd != 1 || a->dimensions[0] != n || (a->flags & kFlags) != kFlags) return nullptr;
+  if (py::detail::array_descriptor_proxy(a->descr)->type_num != py::detail::npy_api::NPY_DOUBLE_) {
+    return nullptr;
+  }
+  return reinterpret_cast<const double*>(a->data);
+}
+
+[[noreturn]] void bad_shape(const py::array& x, Eigen::Index n) {
+  std::string shape = "(";
+  for (py::ssize_t i = 0; i < x.ndim(); ++i) shape += (i ? ", " : "") + std::to_string(x.shape(i));
+  shape += x.ndim() == 1 ? ",)" : ")";
+  throw tmrac::InvalidParameter("x", "expected shape (" + std::to_string(n) + ",), got " + shape);
+}
+
+//! Runs simulate() on the held controller, with the plant at the same fixed
+//! order when it has one (a plant with unmodelled dynamics stays dynamic).
+template <class Ctrl, class... Args>
+void run_on(Ctrl& ctrl, tmrac::LinearPlant<Eigen::Dynamic>& plant, Args&&... args) {
+  constexpr int N = order_of<Ctrl>::value;
+  if constexpr (N != Eigen::Dynamic) {
+    if (plant.order() == N) {
+      tmrac::LinearPlant<N> fixed(plant);
+      tmrac::simulate(fixed, ctrl, std::forward<Args>(args)...);
+      return;
+    }
+  }
+  tmrac::simulate(plant, ctrl, std::forward<Args>(args)...);
 }
 
 //! A step counter another Python thread can read while simulate() runs.
@@ -119,14 +247,14 @@ Eigen::Index width(int kind, Eigen::Index n) {
   }
 }
 
-template <class Ctrl>
-py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<MatrixXd>& A,
+template <class H>
+py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>& A,
                        const std::vector<VectorXd>& b, const std::vector<VectorXd>& c,
                        const std::vector<VectorXd>& x0, const CRefRM& r, const CRefRM& lower,
                        const CRefRM& upper, const CRefRM& d,
                        const std::vector<std::string>& signals, unsigned n_threads,
                        bool allow_nonminimum_phase, double max_abs) {
-  constexpr bool sf = std::is_same_v<Ctrl, SF>;
+  constexpr bool sf = std::is_same_v<H, HSF>;
   const auto& specs = sf ? kStateFeedbackSignals : kOutputFeedbackSignals;
   const std::size_t cases = ctrls.size();
   if (A.size() != cases || b.size() != cases || x0.size() != cases || (!sf && c.size() != cases)) {
@@ -139,9 +267,6 @@ py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<Matrix
     }
   };
   per_case(r, "r"), per_case(lower, "tube lower"), per_case(upper, "tube upper"), per_case(d, "d");
-  auto row = [](const CRefRM& m, std::size_t i) {
-    return m.rows() == 0 ? VectorXd() : VectorXd(m.row(m.rows() == 1 ? 0 : i).transpose());
-  };
   for (std::size_t i = 0; i < cases; ++i) {
     for (std::size_t j = 0; j < i; ++j) {
       if (ctrls[i] == ctrls[j]) {
@@ -155,6 +280,8 @@ py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<Matrix
   }
   const Eigen::Index steps = r.cols(), n = cases ? ctrls[0]->order() : 0;
   const auto opt = options(1, max_abs);
+  // u and e feed the metrics, so they are recorded (into scratch) even when not kept.
+  const std::size_t k_u = sf ? 7 : 8, k_e = sf ? 2 : 5;
   std::vector<bool> wanted(specs.size(), false);
   py::dict out;
   std::vector<double*> base(specs.size(), nullptr);
@@ -166,9 +293,9 @@ py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<Matrix
     wanted[k] = true;
     const Eigen::Index w = width(it->width, n);
     py::array_t<double> a = it->width == 0
-        ? py::array_t<double>({static_cast<py::ssize_t>(cases), static_cast<py::ssize_t>(steps)})
-        : py::array_t<double>({static_cast<py::ssize_t>(cases), static_cast<py::ssize_t>(steps),
-                               static_cast<py::ssize_t>(w)});
+        ? pooled({static_cast<py::ssize_t>(cases), static_cast<py::ssize_t>(steps)})
+        : pooled({static_cast<py::ssize_t>(cases), static_cast<py::ssize_t>(steps),
+                  static_cast<py::ssize_t>(w)});
     base[k] = a.mutable_data();
     out[it->name] = a;
   }
@@ -181,37 +308,42 @@ py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<Matrix
     py::gil_scoped_release release;
     tmrac::parallel_for(cases, n_threads, [&](std::size_t i) {
       std::vector<std::unique_ptr<double[]>> scratch;
-      std::vector<double*> ptr(specs.size());
+      std::vector<double*> ptr(specs.size(), nullptr);
       for (std::size_t k = 0; k < specs.size(); ++k) {
         const Eigen::Index w = width(specs[k].width, n);
         if (wanted[k]) {
           ptr[k] = base[k] + static_cast<Eigen::Index>(i) * steps * w;
-        } else {
+        } else if (k == k_u || k == k_e) {
           scratch.emplace_back(new double[static_cast<std::size_t>(steps * w)]);  // no zero-fill
           ptr[k] = scratch.back().get();
         }
       }
       auto M = [&](std::size_t k) {
-        return Eigen::Map<tmrac::RowMatrix>(ptr[k], steps, width(specs[k].width, n));
+        const Eigen::Index w = width(specs[k].width, n);
+        return Eigen::Map<tmrac::RowMatrix>(ptr[k], ptr[k] ? steps : 0, w);
       };
-      auto V = [&](std::size_t k) { return Eigen::Map<VectorXd>(ptr[k], steps); };
-      const VectorXd ri = row(r, i), lo = row(lower, i), hi = row(upper, i), di = row(d, i);
-      Ctrl& ctrl = *ctrls[i];
-      if constexpr (sf) {
-        tmrac::LinearPlant<Eigen::Dynamic> plant(A[i], b[i], ctrl.dt(), x0[i]);
-        tmrac::StateFeedbackRecord rec{M(0), M(1), M(2), M(3), M(4), M(5), M(6),
-                                       V(7), V(8), V(9), V(10), V(11)};
-        run_fixed(ctrl, plant, ri, lo, hi, di, rec, opt);
-        const auto m = tmrac::run_metrics(rec.u, rec.e, ctrl.dt());
-        m_effort[i] = m.effort, m_peak[i] = m.peak_abs_u, m_final[i] = m.final_abs_e, m_rms[i] = m.rms_e;
-      } else {
-        tmrac::LinearPlant<Eigen::Dynamic> plant(A[i], b[i], ctrl.dt(), x0[i], c[i]);
-        tmrac::OutputFeedbackRecord rec{M(0), M(1), M(2), V(3), V(4),  V(5),
-                                        V(6), V(7), V(8), V(9), V(10), V(11)};
-        run_fixed(ctrl, plant, ri, lo, hi, di, rec, allow_nonminimum_phase, opt);
-        const auto m = tmrac::run_metrics(rec.u, rec.e, ctrl.dt());
-        m_effort[i] = m.effort, m_peak[i] = m.peak_abs_u, m_final[i] = m.final_abs_e, m_rms[i] = m.rms_e;
-      }
+      auto V = [&](std::size_t k) { return Eigen::Map<VectorXd>(ptr[k], ptr[k] ? steps : 0); };
+      auto row = [&](const CRefRM& m) {
+        return m.rows() == 0 ? VectorXd() : VectorXd(m.row(m.rows() == 1 ? 0 : i).transpose());
+      };
+      const VectorXd ri = row(r), lo = row(lower), hi = row(upper), di = row(d);
+      ctrls[i]->visit([&](auto& ctrl) {
+        if constexpr (sf) {
+          tmrac::LinearPlant<Eigen::Dynamic> plant(A[i], b[i], ctrl.dt(), x0[i]);
+          tmrac::StateFeedbackRecord rec{M(0), M(1), M(2), M(3), M(4), M(5), M(6),
+                                         V(7), V(8), V(9), V(10), V(11)};
+          run_on(ctrl, plant, ri, lo, hi, di, rec, opt);
+          const auto m = tmrac::run_metrics(rec.u, rec.e, ctrl.dt());
+          m_effort[i] = m.effort, m_peak[i] = m.peak_abs_u, m_final[i] = m.final_abs_e, m_rms[i] = m.rms_e;
+        } else {
+          tmrac::LinearPlant<Eigen::Dynamic> plant(A[i], b[i], ctrl.dt(), x0[i], c[i]);
+          tmrac::OutputFeedbackRecord rec{M(0), M(1), M(2), V(3), V(4),  V(5),
+                                          V(6), V(7), V(8), V(9), V(10), V(11)};
+          run_on(ctrl, plant, ri, lo, hi, di, rec, allow_nonminimum_phase, opt);
+          const auto m = tmrac::run_metrics(rec.u, rec.e, ctrl.dt());
+          m_effort[i] = m.effort, m_peak[i] = m.peak_abs_u, m_final[i] = m.final_abs_e, m_rms[i] = m.rms_e;
+        }
+      });
     });
   }
   out["effort"] = effort;
@@ -221,25 +353,25 @@ py::dict simulate_many(const std::vector<Ctrl*>& ctrls, const std::vector<Matrix
   return out;
 }
 
-//! Numpy arrays for the signals wanted (all when `signals` is empty), and
-//! empty Maps, which simulate() skips, for the rest.
+//! Pooled numpy arrays for the signals named, and empty Maps, which
+//! simulate() skips, for the rest.
 struct Outputs {
   py::dict arrays;
   std::vector<std::string> wanted;
   Eigen::Index rows;
 
   bool wants(const char* name) const {
-    return wanted.empty() || std::find(wanted.begin(), wanted.end(), name) != wanted.end();
+    return std::find(wanted.begin(), wanted.end(), name) != wanted.end();
   }
   Eigen::Map<tmrac::RowMatrix> mat(const char* name, Eigen::Index cols) {
     if (!wants(name)) return {nullptr, 0, cols};
-    auto a = py::array_t<double>({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(cols)});
+    auto a = pooled({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(cols)});
     arrays[name] = a;
     return {a.mutable_data(), rows, cols};
   }
   Eigen::Map<VectorXd> vec(const char* name) {
     if (!wants(name)) return {nullptr, 0};
-    py::array_t<double> a(static_cast<py::ssize_t>(rows));
+    auto a = pooled({static_cast<py::ssize_t>(rows)});
     arrays[name] = a;
     return {a.mutable_data(), rows};
   }
@@ -255,15 +387,15 @@ void check_signal_names(const std::vector<std::string>& signals,
   }
 }
 
-py::dict simulate_state_feedback(SF& ctrl, const MatrixXd& A, const VectorXd& b,
+py::dict simulate_state_feedback(HSF& held, const MatrixXd& A, const VectorXd& b,
                                  const VectorXd& x0, const CRefV& r, const CRefV& lower,
                                  const CRefV& upper, const CRefV& d, Eigen::Index record_every,
                                  double max_abs, const std::vector<std::string>& signals,
                                  Progress* progress) {
   check_signal_names(signals, kStateFeedbackSignals);
-  tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0);
+  tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, held.dt(), x0);
   const auto opt = options(record_every, max_abs, progress);
-  const Eigen::Index n = ctrl.order();
+  const Eigen::Index n = held.order();
   Outputs o{py::dict(), signals, tmrac::recorded_rows(r.size(), opt)};
   tmrac::StateFeedbackRecord rec{
       o.mat("x", n),         o.mat("xr", n),         o.mat("e", n),     o.mat("xr_lower", n),
@@ -271,12 +403,47 @@ py::dict simulate_state_feedback(SF& ctrl, const MatrixXd& A, const VectorXd& b,
       o.vec("ua"),           o.vec("uc"),            o.vec("S"),        o.vec("theta_c")};
   {
     py::gil_scoped_release release;
-    run_fixed(ctrl, plant, r, lower, upper, d, rec, opt);
+    held.visit([&](auto& ctrl) { run_on(ctrl, plant, r, lower, upper, d, rec, opt); });
   }
   return o.arrays;
 }
 
-py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b,
+//! The tube edges of a state-feedback run, as simulate() records them: the
+//! reference model from x_r(0) driven by r + lower and r + upper (by r alone
+//! for classical MRAC), every record_every-th state.
+py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower,
+                          const CRefV& upper, Eigen::Index record_every) {
+  const Eigen::Index steps = r.size(), n = held.order();
+  if (record_every < 1) throw tmrac::InvalidParameter("record_every", "must be >= 1");
+  if (lower.size() != steps || upper.size() != steps) {
+    throw tmrac::InvalidParameter("tube", "needs one lower and upper edge per step");
+  }
+  const Eigen::Index rows = (steps + record_every - 1) / record_every;
+  auto lo_out = pooled({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(n)});
+  auto hi_out = pooled({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(n)});
+  Eigen::Map<tmrac::RowMatrix> lo_rec(lo_out.mutable_data(), rows, n);
+  Eigen::Map<tmrac::RowMatrix> hi_rec(hi_out.mutable_data(), rows, n);
+  {
+    py::gil_scoped_release release;
+    held.visit([&](const auto& ctrl) {
+      auto lo = ctrl.reference_discrete();
+      lo.set_state(ctrl.xr0());
+      auto hi = lo;
+      const bool tube = ctrl.tube_enabled();
+      for (Eigen::Index k = 0; k < steps; ++k) {
+        if (k % record_every == 0) {
+          lo_rec.row(k / record_every) = lo.state().transpose();
+          hi_rec.row(k / record_every) = hi.state().transpose();
+        }
+        lo.advance(tube ? r(k) + lower(k) : r(k));
+        hi.advance(tube ? r(k) + upper(k) : r(k));
+      }
+    });
+  }
+  return py::make_tuple(lo_out, hi_out);
+}
+
+py::dict simulate_output_feedback(HOF& held, const MatrixXd& A, const VectorXd& b,
                                   const VectorXd& c, const VectorXd& x0, const CRefV& r,
                                   const CRefV& lower, const CRefV& upper, const CRefV& d,
                                   bool allow_nonminimum_phase, Eigen::Index record_every,
@@ -284,9 +451,9 @@ py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b
                                   const MatrixXd& A_m, const VectorXd& b_m, const VectorXd& c_m,
                                   Progress* progress) {
   check_signal_names(signals, kOutputFeedbackSignals);
-  tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, ctrl.dt(), x0, c);
+  tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, held.dt(), x0, c);
   const auto opt = options(record_every, max_abs, progress);
-  const Eigen::Index n = ctrl.order();
+  const Eigen::Index n = held.order();
   const tmrac::StateSpace modelled{A_m, b_m, c_m};
   const tmrac::StateSpace* m = A_m.size() ? &modelled : nullptr;
   Outputs o{py::dict(), signals, tmrac::recorded_rows(r.size(), opt)};
@@ -296,7 +463,9 @@ py::dict simulate_output_feedback(OF& ctrl, const MatrixXd& A, const VectorXd& b
       o.vec("u"),         o.vec("ua"),           o.vec("uc"),           o.vec("theta_c")};
   {
     py::gil_scoped_release release;
-    run_fixed(ctrl, plant, r, lower, upper, d, rec, allow_nonminimum_phase, opt, m);
+    held.visit([&](auto& ctrl) {
+      run_on(ctrl, plant, r, lower, upper, d, rec, allow_nonminimum_phase, opt, m);
+    });
   }
   return o.arrays;
 }
@@ -323,42 +492,59 @@ tmrac::ControllerState make_state(const VectorXd& xr, const VectorXd& theta_i, d
 //! step's shared signals, the carried state and its save/restore.
 template <class Class>
 void bind_common(Class& cls) {
-  using C = typename Class::type;
-  cls.def("reset", &C::reset, "Back to the initial state given at construction.")
-      .def("_set_band", &C::set_band, py::arg("lower"), py::arg("upper"))
-      .def_property_readonly("order", &C::order)
-      .def_property_readonly("dt", &C::dt)
-      .def_property_readonly("tube_enabled", &C::tube_enabled)
-      .def_property_readonly("_band",
-                             [](const C& c) { return py::make_tuple(c.band().lower, c.band().upper); })
-      .def_property_readonly("sign", &C::sign)
-      .def_property_readonly("eps", &C::eps)
-      .def_property_readonly("A_r", [](const C& c) { return c.reference().A; })
-      .def_property_readonly("b_r", [](const C& c) { return c.reference().b; })
-      .def_property_readonly("Phi_r", [](const C& c) { return MatrixXd(c.reference_discrete().Phi()); })
-      .def_property_readonly("Gamma_r", [](const C& c) { return VectorXd(c.reference_discrete().Gamma()); })
-      .def_property_readonly("status", &C::status)
-      .def_property_readonly("parametrization", &C::parametrization)
-      .def_property_readonly("u_max", &C::u_max)
-      .def_property_readonly("u_command", &C::u_command)
-      .def_property_readonly("hedge", &C::hedge)
-      .def_property_readonly("omega", [](const C& c) { return VectorXd(c.omega()); })
-      .def_property_readonly("eta", [](const C& c) { return VectorXd(c.eta()); })
-      .def_property_readonly("theta", [](const C& c) { return VectorXd(c.theta()); })
-      .def_property_readonly("theta_c", &C::theta_c)
-      .def_property_readonly("v", &C::v)
-      .def_property_readonly("ua", &C::ua)
-      .def_property_readonly("uc", &C::uc)
-      .def_property_readonly("u", &C::u)
-      .def_property_readonly("xr_state", [](const C& c) { return VectorXd(c.xr_state()); })
-      .def_property_readonly("theta_i_state", [](const C& c) { return VectorXd(c.theta_i_state()); })
-      .def_property_readonly("theta_c_state", &C::theta_c_state);
-  cls.def("_get_state", [](const C& c) { return get_state(c.state()); })
+  using H = typename Class::type;
+  auto vec = [](const auto& v) { return VectorXd(v); };
+  // A bound call that does nothing: the binding floor the benchmarks compare step() with.
+  cls.def("_noop", [](const H&) {});
+  cls.def("reset", [](H& h) { h.visit([](auto& c) { c.reset(); }); },
+          "Back to the initial state given at construction.")
+      .def("_set_band",
+           [](H& h, double lower, double upper) {
+             return h.visit([&](auto& c) { return c.set_band(lower, upper); });
+           },
+           py::arg("lower"), py::arg("upper"))
+      .def_property_readonly("order", get<H>([](const auto& c) { return c.order(); }))
+      .def_property_readonly("dt", get<H>([](const auto& c) { return c.dt(); }))
+      .def_property_readonly("tube_enabled", get<H>([](const auto& c) { return c.tube_enabled(); }))
+      .def_property_readonly("_band", get<H>([](const auto& c) {
+                               return std::make_pair(c.band().lower, c.band().upper);
+                             }))
+      .def_property_readonly("sign", get<H>([](const auto& c) { return c.sign(); }))
+      .def_property_readonly("eps", get<H>([](const auto& c) { return c.eps(); }))
+      .def_property_readonly("A_r", get<H>([](const auto& c) { return c.reference().A; }))
+      .def_property_readonly("b_r", get<H>([](const auto& c) { return c.reference().b; }))
+      .def_property_readonly("Phi_r", get<H>([](const auto& c) {
+                               return MatrixXd(c.reference_discrete().Phi());
+                             }))
+      .def_property_readonly("Gamma_r", get<H>([vec](const auto& c) {
+                               return vec(c.reference_discrete().Gamma());
+                             }))
+      .def_property_readonly("status", get<H>([](const auto& c) { return c.status(); }))
+      .def_property_readonly("parametrization",
+                             get<H>([](const auto& c) { return c.parametrization(); }))
+      .def_property_readonly("u_max", get<H>([](const auto& c) { return c.u_max(); }))
+      .def_property_readonly("u_command", get<H>([](const auto& c) { return c.u_command(); }))
+      .def_property_readonly("hedge", get<H>([](const auto& c) { return c.hedge(); }))
+      .def_property_readonly("omega", get<H>([vec](const auto& c) { return vec(c.omega()); }))
+      .def_property_readonly("eta", get<H>([vec](const auto& c) { return vec(c.eta()); }))
+      .def_property_readonly("theta", get<H>([vec](const auto& c) { return vec(c.theta()); }))
+      .def_property_readonly("theta_c", get<H>([](const auto& c) { return c.theta_c(); }))
+      .def_property_readonly("v", get<H>([](const auto& c) { return c.v(); }))
+      .def_property_readonly("ua", get<H>([](const auto& c) { return c.ua(); }))
+      .def_property_readonly("uc", get<H>([](const auto& c) { return c.uc(); }))
+      .def_property_readonly("u", get<H>([](const auto& c) { return c.u(); }))
+      .def_property_readonly("xr_state", get<H>([vec](const auto& c) { return vec(c.xr_state()); }))
+      .def_property_readonly("theta_i_state",
+                             get<H>([vec](const auto& c) { return vec(c.theta_i_state()); }))
+      .def_property_readonly("theta_c_state",
+                             get<H>([](const auto& c) { return c.theta_c_state(); }));
+  cls.def("_get_state", get<H>([](const auto& c) { return get_state(c.state()); }))
       .def(
           "_set_state",
-          [](C& c, const VectorXd& xr, const VectorXd& theta_i, double theta_c, const VectorXd& x1,
+          [](H& h, const VectorXd& xr, const VectorXd& theta_i, double theta_c, const VectorXd& x1,
              const VectorXd& x2, double u, double lower, double upper) {
-            c.set_state(make_state(xr, theta_i, theta_c, x1, x2, u, lower, upper));
+            const auto s = make_state(xr, theta_i, theta_c, x1, x2, u, lower, upper);
+            h.visit([&](auto& c) { c.set_state(s); });
           },
           py::arg("xr"), py::arg("theta_i"), py::arg("theta_c"), py::arg("x1"), py::arg("x2"),
           py::arg("u"), py::arg("lower"), py::arg("upper"));
@@ -457,9 +643,11 @@ PYBIND11_MODULE(_core, m) {
       py::arg("num"), py::arg("den"), "(is SPR, reason if not) for num/den.");
   m.def(
       "check_output_plant",
-      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c, const OF& ctrl,
+      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c, const HOF& ctrl,
          bool allow_nonminimum_phase) {
-        tmrac::check_output_plant({A, b, c}, ctrl.reference(), ctrl.sign(), allow_nonminimum_phase);
+        ctrl.visit([&](const auto& o) {
+          tmrac::check_output_plant({A, b, c}, o.reference(), o.sign(), allow_nonminimum_phase);
+        });
       },
       py::arg("A"), py::arg("b"), py::arg("c"), py::arg("ctrl"),
       py::arg("allow_nonminimum_phase") = false);
@@ -473,7 +661,7 @@ PYBIND11_MODULE(_core, m) {
       .value("invalid_input", tmrac::StepStatus::invalid_input)
       .value("invalid_output", tmrac::StepStatus::invalid_output);
 
-  py::class_<SF> sf(m, "StateFeedbackTMRAC");
+  py::class_<HSF> sf(m, "StateFeedbackTMRAC");
   bind_common(sf);
   sf
       .def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, double dt,
@@ -486,7 +674,7 @@ PYBIND11_MODULE(_core, m) {
              fill_options(p, options);
              p.Q = Q;
              p.xr0 = xr0;
-             return SF(tmrac::ReferenceModel(A_r, b_r), p);
+             return HSF(SF(tmrac::ReferenceModel(A_r, b_r), p));
            }),
            py::arg("A_r"), py::arg("b_r"), py::arg("dt"), py::arg("tube"), py::arg("Q"),
            py::arg("gamma_i"), py::arg("gamma_p"), py::arg("gamma_c"), py::arg("eps"),
@@ -494,29 +682,30 @@ PYBIND11_MODULE(_core, m) {
            py::arg("options") = py::dict())
       .def(
           "step",
-          // A numpy float64 vector passes without copy or allocation; Eigen::Ref's
-          // converter would allocate on every call.
-          [](SF& c, const py::array_t<double, py::array::c_style | py::array::forcecast>& x,
-             double r) {
-            if (x.ndim() != 1 || x.shape(0) != c.order()) {
-              std::string shape = "(";
-              for (py::ssize_t i = 0; i < x.ndim(); ++i) {
-                shape += (i ? ", " : "") + std::to_string(x.shape(i));
+          // x is taken as a handle: a native float64 vector is read in place
+          // (pybind11's array and Eigen casters cost more than the step);
+          // anything else goes through numpy's conversion.
+          [](HSF& h, py::handle x, double r) {
+            return h.visit([&](auto& c) {
+              using State = typename std::decay_t<decltype(c)>::State;
+              const Eigen::Index n = c.order();
+              if (const double* data = float64_vector(x, n)) {
+                return c.step(Eigen::Map<const State>(data, n), r);
               }
-              shape += x.ndim() == 1 ? ",)" : ")";
-              throw tmrac::InvalidParameter("x", "expected shape (" + std::to_string(c.order()) +
-                                                     ",), got " + shape);
-            }
-            return c.step(Eigen::Map<const VectorXd>(x.data(), c.order()), r);
+              const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(x);
+              if (!a) throw py::error_already_set();
+              if (a.ndim() != 1 || a.shape(0) != n) bad_shape(a, n);
+              return c.step(Eigen::Map<const State>(a.data(), n), r);
+            });
           },
           py::arg("x"), py::arg("r"),
           "u for the measured state x and reference r; advances the controller (SPEC §5).")
-      .def_property_readonly("P", &SF::P)
-      .def_property_readonly("e", [](const SF& c) { return VectorXd(c.e()); })
-      .def_property_readonly("xr", [](const SF& c) { return VectorXd(c.xr()); })
-      .def_property_readonly("S", &SF::S);
+      .def_property_readonly("P", get<HSF>([](const auto& c) { return c.P(); }))
+      .def_property_readonly("e", get<HSF>([](const auto& c) { return VectorXd(c.e()); }))
+      .def_property_readonly("xr", get<HSF>([](const auto& c) { return VectorXd(c.xr()); }))
+      .def_property_readonly("S", get<HSF>([](const auto& c) { return c.S(); }));
 
-  py::class_<OF> of(m, "OutputFeedbackTMRAC");
+  py::class_<HOF> of(m, "OutputFeedbackTMRAC");
   bind_common(of);
   of
       .def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const VectorXd& c_r,
@@ -530,22 +719,28 @@ PYBIND11_MODULE(_core, m) {
              fill_options(p, options);
              p.lambda = lam;
              p.xr0 = xr0;
-             return OF(tmrac::ReferenceModel(A_r, b_r, c_r), order, p);
+             return HOF(OF(tmrac::ReferenceModel(A_r, b_r, c_r), order, p));
            }),
            py::arg("A_r"), py::arg("b_r"), py::arg("c_r"), py::arg("order"), py::arg("lam"),
            py::arg("dt"), py::arg("tube"), py::arg("gamma_i"), py::arg("gamma_p"),
            py::arg("gamma_c"), py::arg("eps"), py::arg("sign"), py::arg("theta0"),
            py::arg("theta_c0"), py::arg("xr0"), py::arg("options") = py::dict())
-      .def("step", &OF::step, py::arg("y"), py::arg("r"),
+      .def("step",
+           [](HOF& h, double y, double r) { return h.visit([&](auto& c) { return c.step(y, r); }); },
+           py::arg("y"), py::arg("r"),
            "u for the measured output y and reference r; advances the controller (SPEC §5).")
-      .def_property_readonly("lam", &OF::lambda)
-      .def_property_readonly("c_r", [](const OF& c) { return c.reference().c; })
-      .def_property_readonly("Phi_f", [](const OF& c) { return MatrixXd(c.filter_discrete().Phi()); })
-      .def_property_readonly("Gamma_f", [](const OF& c) { return VectorXd(c.filter_discrete().Gamma()); })
-      .def_property_readonly("e", &OF::e)
-      .def_property_readonly("yr", &OF::yr)
-      .def_property_readonly("x1_state", [](const OF& c) { return VectorXd(c.x1_state()); })
-      .def_property_readonly("x2_state", [](const OF& c) { return VectorXd(c.x2_state()); });
+      .def_property_readonly("lam", get<HOF>([](const auto& c) { return c.lambda(); }))
+      .def_property_readonly("c_r", get<HOF>([](const auto& c) { return c.reference().c; }))
+      .def_property_readonly("Phi_f", get<HOF>([](const auto& c) {
+                               return MatrixXd(c.filter_discrete().Phi());
+                             }))
+      .def_property_readonly("Gamma_f", get<HOF>([](const auto& c) {
+                               return VectorXd(c.filter_discrete().Gamma());
+                             }))
+      .def_property_readonly("e", get<HOF>([](const auto& c) { return c.e(); }))
+      .def_property_readonly("yr", get<HOF>([](const auto& c) { return c.yr(); }))
+      .def_property_readonly("x1_state", get<HOF>([](const auto& c) { return VectorXd(c.x1_state()); }))
+      .def_property_readonly("x2_state", get<HOF>([](const auto& c) { return VectorXd(c.x2_state()); }));
 
   m.def("simulate_output_feedback", &simulate_output_feedback, py::arg("ctrl"), py::arg("A"),
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
@@ -553,11 +748,11 @@ PYBIND11_MODULE(_core, m) {
         py::arg("record_every"), py::arg("max_abs"), py::arg("signals"), py::arg("A_m"),
         py::arg("b_m"), py::arg("c_m"), py::arg("progress") = nullptr);
 
-  m.def("simulate_many_state_feedback", &simulate_many<SF>, py::arg("ctrls"), py::arg("A"),
+  m.def("simulate_many_state_feedback", &simulate_many<HSF>, py::arg("ctrls"), py::arg("A"),
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
         py::arg("upper"), py::arg("d"), py::arg("signals"), py::arg("n_threads"),
         py::arg("allow_nonminimum_phase"), py::arg("max_abs"));
-  m.def("simulate_many_output_feedback", &simulate_many<OF>, py::arg("ctrls"), py::arg("A"),
+  m.def("simulate_many_output_feedback", &simulate_many<HOF>, py::arg("ctrls"), py::arg("A"),
         py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
         py::arg("upper"), py::arg("d"), py::arg("signals"), py::arg("n_threads"),
         py::arg("allow_nonminimum_phase"), py::arg("max_abs"));
@@ -566,4 +761,7 @@ PYBIND11_MODULE(_core, m) {
         py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"), py::arg("upper"),
         py::arg("d"), py::arg("record_every"), py::arg("max_abs"), py::arg("signals"),
         py::arg("progress") = nullptr);
+  m.def("reference_edges", &reference_edges, py::arg("ctrl"), py::arg("r"), py::arg("lower"),
+        py::arg("upper"), py::arg("record_every"),
+        "(xr_lower, xr_upper) of a state-feedback run, as simulate_state_feedback records them.");
 }

@@ -32,6 +32,7 @@ tmrac_add_test_target(
   test_main.cpp
   test_lyapunov.cpp
   test_zoh.cpp
+  test_adaptive_law.cpp
   test_construction.cpp
   test_fixed_vs_dynamic.cpp
   test_projection.cpp

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -200,6 +201,51 @@ _OF_SIGNALS = ("x", "omega", "theta", "y", "yr", "e", "yr_lower", "yr_upper", "u
                "theta_c")
 
 
+_SF_DERIVED = ("e", "omega", "xr_lower", "xr_upper")
+
+
+class _Deferred:
+    """A value computed on first call, then kept."""
+
+    __slots__ = ("_fn", "_value")
+
+    def __init__(self, fn):
+        self._fn, self._value = fn, None
+
+    def __call__(self):
+        if self._fn is not None:
+            self._value, self._fn = self._fn(), None
+        return self._value
+
+
+class _DerivedSignal:
+    """A result field that may be stored as a :class:`_Deferred`: evaluated on first access
+    and replaced by its value. Set once, by ``__init__``, as the frozen dataclass's fields."""
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name]
+        if isinstance(value, _Deferred):
+            value = obj.__dict__[self.name] = value()
+        return value
+
+    def __set__(self, obj, value):
+        if self.name in obj.__dict__:
+            raise dataclasses.FrozenInstanceError(f"cannot assign to field '{self.name}'")
+        obj.__dict__[self.name] = value
+
+
+for _name in _SF_DERIVED:
+    _descriptor = _DerivedSignal()
+    setattr(SimulationResult, _name, _descriptor)
+    _descriptor.__set_name__(SimulationResult, _name)
+del _name, _descriptor
+
+
 def _signal_list(signals, known):
     if signals is None:
         return []
@@ -315,7 +361,7 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
                 "plant: output feedback needs a plant with an output c "
                 "(see LinearPlant.from_transfer_function)"
             )
-        names = _signal_list(signals, _OF_SIGNALS)
+        names = _signal_list(signals, _OF_SIGNALS) or list(_OF_SIGNALS)
         modelled = ((plant.modelled.A, plant.modelled.b, plant.modelled.c)
                     if plant.modelled is not None else (np.zeros((0, 0)), np.zeros(0), np.zeros(0)))
         out = _run(lambda p: _core.simulate_output_feedback(
@@ -325,11 +371,25 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         return OutputFeedbackResult(**common, **{k: out.get(k) for k in _OF_SIGNALS})
     if allow_nonminimum_phase:
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
-    names = _signal_list(signals, _SF_SIGNALS)
+    wanted = _signal_list(signals, _SF_SIGNALS) or list(_SF_SIGNALS)
+    # The loop records what it alone knows; e, omega and the tube edges are derived from
+    # it on first access (bit for bit what the loop would have recorded).
+    recorded = [k for k in _SF_SIGNALS if k in wanted and k not in _SF_DERIVED]
+    for k in ("x", "xr"):
+        if k not in recorded and ("e" in wanted or (k == "x" and "omega" in wanted)):
+            recorded.append(k)
     out = _run(lambda p: _core.simulate_state_feedback(
-        ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr, every, max_abs, names, p),
+        ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr, every, max_abs, recorded, p),
         progress, n_steps)
-    return SimulationResult(**common, **{k: out.get(k) for k in _SF_SIGNALS})
+    values = {k: out[k] if k in wanted else None for k in _SF_SIGNALS if k not in _SF_DERIVED}
+    if "e" in wanted:
+        values["e"] = _Deferred(lambda: np.subtract(out["x"], out["xr"]))
+    if "omega" in wanted:
+        values["omega"] = _Deferred(lambda: np.column_stack((out["x"], common["r"])))
+    edges = _Deferred(lambda: _core.reference_edges(ctrl, r_arr, lo, hi, every))
+    for j, k in enumerate(("xr_lower", "xr_upper")):
+        values[k] = _Deferred(lambda j=j: edges()[j]) if k in wanted else None
+    return SimulationResult(**common, **{k: values.get(k) for k in _SF_SIGNALS})
 
 
 @dataclass(frozen=True)

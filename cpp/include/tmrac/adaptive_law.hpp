@@ -46,6 +46,12 @@ class PIAdaptiveLaw {
     gamma_p_ = (sign * 0.5) * (Gp + Gp.transpose());
     step_gain_ = (h * sign * 0.5) * (gamma_i + gamma_i.transpose());
     leak_gain_ = (h * 0.5) * (gamma_i + gamma_i.transpose());
+    // Diagonal gains (the usual gamma * I) take m products instead of m^2;
+    // the off-diagonal terms would add exact zeros, so the result is the same.
+    diagonal_ = is_diagonal(gamma_p_) && is_diagonal(step_gain_);
+    gamma_p_diag_ = gamma_p_.diagonal();
+    step_gain_diag_ = step_gain_.diagonal();
+    leak_gain_diag_ = leak_gain_.diagonal();
     robust::check(robust, m, Eigen::VectorXd(theta0_));
     robust_ = robust;
     box_ = robust.box_lower.size() != 0;
@@ -61,6 +67,8 @@ class PIAdaptiveLaw {
   template <int M2>
   explicit PIAdaptiveLaw(const PIAdaptiveLaw<M2>& o)
       : gamma_p_(o.gamma_p_), step_gain_(o.step_gain_), leak_gain_(o.leak_gain_),
+        diagonal_(o.diagonal_), gamma_p_diag_(o.gamma_p_diag_),
+        step_gain_diag_(o.step_gain_diag_), leak_gain_diag_(o.leak_gain_diag_),
         robust_(o.robust_), box_(o.box_),
         box_lower_(o.box_ ? Vector(o.box_lower_) : Vector::Zero(o.theta_i_.size())),
         box_upper_(o.box_ ? Vector(o.box_upper_) : Vector::Zero(o.theta_i_.size())),
@@ -77,7 +85,11 @@ class PIAdaptiveLaw {
   template <class DerivedEta, class DerivedTheta>
   void gains(const Eigen::MatrixBase<DerivedEta>& eta,
              Eigen::MatrixBase<DerivedTheta>& theta) const noexcept {
-    theta.noalias() = theta_i_ - gamma_p_ * eta;
+    if (diagonal_) {
+      theta = theta_i_ - gamma_p_diag_.cwiseProduct(eta);
+    } else {
+      theta.noalias() = theta_i_ - gamma_p_ * eta;
+    }
   }
 
   const RobustModification& robust() const noexcept { return robust_; }
@@ -91,9 +103,17 @@ class PIAdaptiveLaw {
     if (leaking) {
       sigma = robust_.sigma + robust_.nu * std::abs(S) +
               robust::switching_sigma(theta_i_.norm(), robust_.sigma0, robust_.M0);
-      leak_.noalias() = leak_gain_ * theta_i_;
+      if (diagonal_) {
+        leak_ = leak_gain_diag_.cwiseProduct(theta_i_);
+      } else {
+        leak_.noalias() = leak_gain_ * theta_i_;
+      }
     }
-    theta_i_.noalias() -= step_gain_ * eta;
+    if (diagonal_) {
+      theta_i_ -= step_gain_diag_.cwiseProduct(eta);
+    } else {
+      theta_i_.noalias() -= step_gain_ * eta;
+    }
     if (leaking) theta_i_ -= sigma * leak_;
     if (std::isfinite(robust_.ball_radius)) {
       const double norm = theta_i_.norm();
@@ -108,9 +128,20 @@ class PIAdaptiveLaw {
   template <int>
   friend class PIAdaptiveLaw;
 
+  static bool is_diagonal(const Matrix& a) {
+    for (Eigen::Index j = 0; j < a.cols(); ++j) {
+      for (Eigen::Index i = 0; i < a.rows(); ++i) {
+        if (i != j && a(i, j) != 0.0) return false;
+      }
+    }
+    return true;
+  }
+
   Matrix gamma_p_;    // s Gamma_p
   Matrix step_gain_;  // h s Gamma_I
   Matrix leak_gain_;  // h Gamma_I
+  bool diagonal_ = false;  // s Gamma_p and h s Gamma_I both diagonal
+  Vector gamma_p_diag_, step_gain_diag_, leak_gain_diag_;
   RobustModification robust_;
   bool box_ = false;
   Vector box_lower_, box_upper_;
