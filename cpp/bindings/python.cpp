@@ -693,7 +693,11 @@ PYBIND11_MODULE(_core, m) {
                 return c.step(Eigen::Map<const State>(data, n), r);
               }
               const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(x);
-              if (!a) throw py::error_already_set();
+              if (!a) {
+                throw tmrac::InvalidParameter(
+                    "x", "expected " + std::to_string(n) + " floats, got " +
+                             py::str(py::type::handle_of(x).attr("__name__")).cast<std::string>());
+              }
               if (a.ndim() != 1 || a.shape(0) != n) bad_shape(a, n);
               return c.step(Eigen::Map<const State>(a.data(), n), r);
             });

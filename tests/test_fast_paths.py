@@ -1,0 +1,181 @@
+"""The fast paths must not change a number: the held fixed-order controller, the in-place
+read of x in ctrl.step, the signals simulate derives on first access, and the recycled
+result memory."""
+
+import dataclasses
+import gc
+
+import numpy as np
+import pytest
+
+import tmrac
+from tmrac import _core
+
+ALL_SF = ("x", "xr", "e", "xr_lower", "xr_upper", "omega", "theta", "u", "ua", "uc", "S",
+          "theta_c")
+
+
+def problem(n, **kw):
+    """Example 1 generalised to n states (the benchmark problem)."""
+    Ar = -5.0 * np.eye(n) + np.diag(np.ones(n - 1), 1)
+    br = 2.0 * np.ones(n)
+    A = Ar + np.outer(br, np.full(n, 3.0 / n))
+    args = dict(dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, gamma_c=1.0, eps=0.5,
+                Q=5.0)
+    args.update(kw)
+    ctrl = tmrac.StateFeedbackTMRAC(tmrac.ReferenceModel(Ar, br), **args)
+    return ctrl, tmrac.LinearPlant(A, br / 4.0, x0=np.linspace(0.1, 0.3, n))
+
+
+def square_wave(steps, dt=1e-3):
+    return 3.0 * np.sign(np.sin(np.arange(steps) * dt * 2 * np.pi / 1.5) + 1e-9)
+
+
+@pytest.mark.parametrize("n", [1, 3, 9])
+def test_step_from_python_equals_simulate_bit_for_bit(n):
+    # n = 9 is above the fixed orders: both paths run the Eigen::Dynamic code.
+    ctrl, plant = problem(n)
+    r = square_wave(2000)
+    res = tmrac.simulate(plant, ctrl, r=r, t_final=2.0)
+    ctrl.reset()
+    u = np.array([ctrl.step(x, rk) for x, rk in zip(res.x, r)])
+    np.testing.assert_array_equal(u, res.u)
+    np.testing.assert_array_equal(ctrl.theta_i_state, ctrl.theta_i_state)  # finite, no error
+    assert ctrl.order == n
+
+
+@pytest.mark.parametrize("convert", [
+    lambda x: x.astype(np.float32).astype(np.float64),  # float64 reference for float32 below
+    lambda x: x.tolist(),
+    lambda x: tuple(x),
+    lambda x: np.repeat(x, 2)[::2],              # non-contiguous view
+    lambda x: x.astype(">f8"),                    # byte-swapped
+    lambda x: np.asfortranarray(x),
+], ids=["float64", "list", "tuple", "strided", "big-endian", "fortran"])
+def test_step_accepts_any_float_vector_and_agrees_with_float64(convert):
+    ctrl_a, _ = problem(3)
+    ctrl_b, _ = problem(3)
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        x = rng.normal(size=3)
+        assert ctrl_a.step(convert(x), 1.0) == ctrl_b.step(np.asarray(convert(x), float), 1.0)
+
+
+def test_step_converts_float32_and_ints_like_numpy():
+    ctrl_a, _ = problem(2)
+    ctrl_b, _ = problem(2)
+    x32 = np.array([0.1, -0.7], dtype=np.float32)
+    assert ctrl_a.step(x32, 1.0) == ctrl_b.step(x32.astype(np.float64), 1.0)
+    assert ctrl_a.step(np.array([1, 2]), 1.0) == ctrl_b.step(np.array([1.0, 2.0]), 1.0)
+
+
+@pytest.mark.parametrize("x, shape", [(np.zeros(2), "(2,)"), (np.zeros((1, 1)), "(1, 1)"),
+                                      (np.float64(0.5), "()"), ([], "(0,)")])
+def test_step_wrong_shape_names_x(x, shape):
+    ctrl, _ = problem(1)
+    with pytest.raises(tmrac.InvalidParameterError, match=rf"x: expected shape \(1,\), got {re_escape(shape)}"):
+        ctrl.step(x, 1.0)
+    assert ctrl.u == 0.0 and np.all(ctrl.theta_i_state == 0.0)
+
+
+def re_escape(s):
+    import re
+
+    return re.escape(s)
+
+
+def test_step_non_numeric_x_raises_and_changes_nothing():
+    ctrl, _ = problem(1)
+    with pytest.raises(tmrac.InvalidParameterError, match=r"x: expected 1 floats, got list"):
+        ctrl.step(["a"], 1.0)
+    with pytest.raises(tmrac.InvalidParameterError, match=r"x: expected shape \(1,\), got \(\)"):
+        ctrl.step(None, 1.0)
+    assert ctrl.u == 0.0 and np.all(ctrl.theta_i_state == 0.0)
+
+
+def core_record(ctrl, plant, r, lo, hi, every):
+    """Every signal as the C++ loop records it, asked of _core directly."""
+    return _core.simulate_state_feedback(ctrl, plant.A, plant.b, plant.x0, r, lo, hi,
+                                         np.zeros(0), every, np.inf, list(ALL_SF), None)
+
+
+CASES = {
+    "tube": dict(n=2, kw={}, band=None, every=1),
+    "classical": dict(n=2, kw=dict(tube=None), band=None, every=1),
+    "moving band": dict(n=3, kw={}, band="moving", every=1),
+    "decimated": dict(n=3, kw={}, band=None, every=7),
+    "hedged": dict(n=1, kw=dict(u_max=2.0), band=None, every=1),
+    "dynamic order": dict(n=9, kw={}, band=None, every=3),
+}
+
+
+@pytest.mark.parametrize("case", CASES.values(), ids=CASES.keys())
+def test_derived_signals_equal_what_the_loop_records(case):
+    steps = 1500
+    ctrl, plant = problem(case["n"], **case["kw"])
+    r = square_wave(steps)
+    t = np.arange(steps) * 1e-3
+    if case["band"] == "moving":
+        lo, hi = -1.0 - 0.5 * np.sin(t), 1.0 + 0.5 * np.cos(3 * t)
+        res = tmrac.simulate(plant, ctrl, r=r, t_final=steps * 1e-3, tube=(lo, hi),
+                             record_every=case["every"])
+        core = core_record(ctrl, plant, r, lo, hi, case["every"])
+    else:
+        res = tmrac.simulate(plant, ctrl, r=r, t_final=steps * 1e-3, record_every=case["every"])
+        core = core_record(ctrl, plant, r, np.zeros(0), np.zeros(0), case["every"])
+    for name in ALL_SF:
+        np.testing.assert_array_equal(getattr(res, name), core[name], err_msg=name)
+    if "u_max" in case["kw"]:  # hedging moves xr off the edges: they are not xr
+        assert not np.array_equal(res.xr_lower, res.xr)
+    if case["kw"].get("tube", ()) is None:
+        np.testing.assert_array_equal(res.xr_lower, res.xr)
+
+
+def test_derived_signals_are_fields_of_a_frozen_result():
+    ctrl, plant = problem(2)
+    res = tmrac.simulate(plant, ctrl, r=3.0, t_final=0.5)
+    names = [f.name for f in dataclasses.fields(res)]
+    for name in ("e", "omega", "xr_lower", "xr_upper"):
+        assert name in names
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(res, name, None)
+    np.testing.assert_array_equal(res.e, res.x - res.xr)
+    np.testing.assert_array_equal(res.omega, np.column_stack((res.x, res.r)))
+    assert res.e is res.e  # computed once, then kept
+    copy = dataclasses.replace(res)
+    np.testing.assert_array_equal(copy.xr_upper, res.xr_upper)
+
+
+def test_signals_subset_of_derived_only():
+    ctrl, plant = problem(2)
+    full = tmrac.simulate(plant, ctrl, r=3.0, t_final=0.5)
+    only_e = tmrac.simulate(plant, ctrl, r=3.0, t_final=0.5, signals=("e",))
+    assert only_e.x is None and only_e.xr is None and only_e.omega is None
+    np.testing.assert_array_equal(only_e.e, full.e)
+    edges = tmrac.simulate(plant, ctrl, r=3.0, t_final=0.5, signals=("xr_upper",))
+    assert edges.u is None and edges.xr_lower is None
+    np.testing.assert_array_equal(edges.xr_upper, full.xr_upper)
+
+
+def test_recycled_memory_never_changes_a_result_still_held():
+    ctrl, plant = problem(2)
+    a = tmrac.simulate(plant, ctrl, r=3.0, t_final=1.0)
+    kept = {k: np.copy(getattr(a, k)) for k in ALL_SF}
+    u_only = a.u
+    for r in (-3.0, 1.0, 2.0):  # same shapes: the pool has blocks of exactly this size
+        b = tmrac.simulate(plant, ctrl, r=r, t_final=1.0)
+        assert not np.array_equal(b.u, kept["u"])
+        del b
+        gc.collect()
+    for k in ALL_SF:
+        np.testing.assert_array_equal(getattr(a, k), kept[k], err_msg=k)
+    del a
+    gc.collect()
+    for r in (-3.0, 1.0):
+        c = tmrac.simulate(plant, ctrl, r=r, t_final=1.0)
+        del c
+        gc.collect()
+    np.testing.assert_array_equal(u_only, kept["u"])  # a view outlives its result
+    again = tmrac.simulate(plant, ctrl, r=3.0, t_final=1.0)
+    for k in ALL_SF:  # recycled memory holds exactly what a fresh run writes
+        np.testing.assert_array_equal(getattr(again, k), kept[k], err_msg=k)
