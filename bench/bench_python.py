@@ -19,6 +19,7 @@ Run it directly or through ``python bench/run.py``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import math
 import os
@@ -362,10 +363,17 @@ def bench_simulate(pr, quick):
         sim_ux = lambda: tmrac.simulate(plant, ctrl, r=R, t_final=STEPS * H,  # noqa: E731
                                         signals=("u", "x"))
         rows.append(("tmrac.simulate(signals=('u','x'))", timed(sim_ux, 20, 15)))
+    t_ux = rows[1][1] if len(rows) == 2 else None
     rows.append(("tmrac.simulate(record_every=100)",
                  timed(lambda: tmrac.simulate(plant, ctrl, r=R, t_final=STEPS * H,
                                               record_every=100), 20, 15)))
-    t_ux = rows[1][1] if len(rows) == 3 else None
+
+    def sim_touch_all():  # the default, then every field read once (derived ones computed)
+        res_k = sim()
+        for f in dataclasses.fields(res_k):
+            getattr(res_k, f.name)
+
+    rows.append(("... and every field read", timed(sim_touch_all, 20, 15)))
 
     peers = [
         ("(a) plain Python loop", lambda: plain_python(pr), 1, 3 if quick else 5),
@@ -378,6 +386,8 @@ def bench_simulate(pr, quick):
     print(f"  {'tmrac':<36}{'best':>12}{'median':>12}{'ns/step':>10}")
     for name, t in rows:
         print(f"  {name:<36}{fmt_t(t[0]):>12}{fmt_t(t[1]):>12}{t[0] / STEPS * 1e9:>10.0f}")
+    print("  (all 12 signals: the loop records x, xr, theta, u, ua, uc, S, theta_c; e, omega, the "
+          "tube edges, t, d and the band are derived on first access, which the last row includes)")
     print(f"  (20 calls x 15 repeats, each call's result dropped at once. Of a call and the freeing "
           f"of its result: {100 * shares[0]:.0f}% inside the C++ call "
           f"_core.simulate_state_feedback (loop, output allocation, first touch), "
@@ -424,6 +434,7 @@ def bench_binding(quick):
     core = tmrac._core.StateFeedbackTMRAC
     get_u, get_order = core.u.fget, core.order.fget
     step, reset, set_band = ctrl.step, ctrl.reset, ctrl._set_band
+    noop = getattr(ctrl, "_noop", None)  # a bound method that does nothing (newer builds)
 
     def loop_empty():
         for x in xs:
@@ -450,6 +461,10 @@ def bench_binding(quick):
         for x in xs:
             set_band(-1.0, 1.0)
 
+    def loop_noop():
+        for x in xs:
+            noop()
+
     repeat = 5 if quick else 9
     rows = [
         ("empty Python loop (for x in xs: pass)", loop_empty),
@@ -459,6 +474,8 @@ def bench_binding(quick):
         ("ctrl.reset()  (method, no args)", loop_reset),
         ("ctrl._set_band(-1.0, 1.0)  (2 float args)", loop_band),
     ]
+    if noop is not None:
+        rows.append(("ctrl._noop()  (method that does nothing)", loop_noop))
     t = {name: timed(fn, 3, repeat) for name, fn in rows}
     empty = t[rows[0][0]][0] / STEPS
     floor_name = min((r[0] for r in rows[2:]), key=lambda k: t[k][0])
@@ -472,9 +489,8 @@ def bench_binding(quick):
         print(f"  {name:<46}{fmt_t(b):>12}{fmt_t(m):>12}{fmt_t(max(b - empty, 0.0)):>12}")
     ratio = stp / floor
     ratio_net = (stp - empty) / max(floor - empty, 1e-12)
-    print(f"  binding floor = cheapest bound call: {floor_name.split('  ')[0]}. The bound class is "
-          f"StateFeedbackTMRAC<Eigen::Dynamic>: its C++ step alone is step_bench's 'dynamic' n=1 "
-          f"row")
+    print(f"  binding floor = cheapest bound call: {floor_name.split('  ')[0]}. The bound object "
+          f"holds StateFeedbackTMRAC<1>: its C++ step alone is step_bench's 'fixed' n=1 row")
     print(f"  ctrl.step / floor = {ratio:.2f}x (loop included), {ratio_net:.2f}x (loop "
           f"subtracted); target <= 3x -> {'MET' if ratio <= 3 else 'NOT MET'}"
           f"{'' if ratio_net <= 3 else ' (NOT MET with the loop subtracted)'}")

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "test_support.hpp"
 
@@ -124,7 +125,9 @@ TEST_CASE("projection: infeasible theta_c0 is clipped into the feasible set (SPE
     ctrl.step(x, 1.0);
     CHECK(ctrl.theta_c() == clipped);
     const double g = 1.0 + clipped;
-    CHECK(ctrl.uc() == std::clamp(-ctrl.v() / g, -1.0, 1.0));
+    // u_c is evaluated as -v * (1/g): within one rounding of -v/g.
+    const double exact = std::clamp(-ctrl.v() / g, -1.0, 1.0);
+    CHECK(std::abs(ctrl.uc() - exact) <= 2.0 * std::numeric_limits<double>::epsilon() * std::abs(exact));
     CHECK(std::abs(ctrl.u() - (ctrl.v() + g * ctrl.uc())) <= 1e-15 * (1.0 + std::abs(ctrl.v())));
     ctrl.reset();
     CHECK(ctrl.theta_c_state() == clipped);

@@ -52,23 +52,44 @@ def scalar(name, value):
     return float(arr)
 
 
+class Grid:
+    """The time grid t_k = k dt of n steps, made only when asked for (``.t``)."""
+
+    __slots__ = ("n", "dt", "_t")
+
+    def __init__(self, n, dt):
+        self.n, self.dt, self._t = n, dt, None
+
+    @property
+    def t(self):
+        if self._t is None:
+            self._t = np.arange(self.n) * self.dt
+        return self._t
+
+
 def signal(name, value, t):
-    """A per-step signal on the grid t: a number, an array of len(t), or a callable of t."""
+    """A per-step signal on the grid t (an array, or a :class:`Grid`): a number, an array of
+    len(t), or a callable of t."""
+    n = t.n if isinstance(t, Grid) else t.shape[0]
     if callable(value):
+        grid = t.t if isinstance(t, Grid) else t
         try:
-            out = np.array([value(tk) for tk in t], dtype=float)
+            out = np.array([value(tk) for tk in grid], dtype=float)
         except (TypeError, ValueError) as exc:
             raise InvalidParameterError(f"{name}: the callable must map t to a float") from exc
-        if out.shape != t.shape:
+        if out.shape != grid.shape:
             raise InvalidParameterError(f"{name}: the callable must return one float per t")
     else:
         arr = _float_array(name, value)
         if arr.ndim == 0:
-            out = np.full(t.shape, float(arr))
+            v = float(arr)
+            if not np.isfinite(v):
+                raise InvalidParameterError(f"{name}: non-finite value at step 0")
+            return np.full(n, v)
         elif arr.ndim == 1:
-            if arr.shape[0] != t.shape[0]:
+            if arr.shape[0] != n:
                 raise InvalidParameterError(
-                    f"{name}: expected {t.shape[0]} samples (one per step), got {arr.shape[0]}"
+                    f"{name}: expected {n} samples (one per step), got {arr.shape[0]}"
                 )
             out = np.ascontiguousarray(arr)
         else:
@@ -77,3 +98,13 @@ def signal(name, value, t):
         bad = int(np.flatnonzero(~np.isfinite(out))[0])
         raise InvalidParameterError(f"{name}: non-finite value at step {bad}")
     return out
+
+
+def constant(value):
+    """value as a float if it is a plain number (not an array of samples, not a callable)."""
+    if callable(value) or np.ndim(value) != 0:
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None

@@ -59,7 +59,7 @@ class SimulationResult:
     @property
     def n_steps(self) -> int:
         """Rows recorded."""
-        return self.t.shape[0]
+        return self.r.shape[0]
 
     def __repr__(self):
         kind = "tube" if self.tube else "classical"
@@ -202,6 +202,7 @@ _OF_SIGNALS = ("x", "omega", "theta", "y", "yr", "e", "yr_lower", "yr_upper", "u
 
 
 _SF_DERIVED = ("e", "omega", "xr_lower", "xr_upper")
+_COMMON_DERIVED = ("t", "d", "uc_lower", "uc_upper")
 
 
 class _Deferred:
@@ -239,11 +240,13 @@ class _DerivedSignal:
         obj.__dict__[self.name] = value
 
 
-for _name in _SF_DERIVED:
-    _descriptor = _DerivedSignal()
-    setattr(SimulationResult, _name, _descriptor)
-    _descriptor.__set_name__(SimulationResult, _name)
-del _name, _descriptor
+for _cls, _names in ((SimulationResult, _SF_DERIVED + _COMMON_DERIVED),
+                     (OutputFeedbackResult, _COMMON_DERIVED)):
+    for _name in _names:
+        _descriptor = _DerivedSignal()
+        setattr(_cls, _name, _descriptor)
+        _descriptor.__set_name__(_cls, _name)
+del _cls, _names, _name, _descriptor
 
 
 def _signal_list(signals, known):
@@ -330,10 +333,17 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
             f"plant: has order {modelled.order} but the controller has order {ctrl.order}"
         )
     n_steps = _steps(t_final, ctrl.dt)
-    t = np.arange(n_steps) * ctrl.dt
-    r_arr = _arrays.signal("r", r, t)
-    d_arr = _arrays.signal("d", d, t)
+    every = int(record_every)
+    rows = -(-n_steps // every)
+    grid = _arrays.Grid(n_steps, ctrl.dt)  # the time grid is made only for a callable
+    r_arr = _arrays.signal("r", r, grid)
     empty = np.zeros(0)
+    # Constant signals the loop does not need are made for the result on first access.
+    if _arrays.constant(d) == 0.0:
+        d_arr, d_rec = empty, _Deferred(lambda: np.zeros(rows))
+    else:
+        d_arr = _arrays.signal("d", d, grid)
+        d_rec = d_arr[::every]
     if tube is not None:
         if not ctrl.tube_enabled:
             raise InvalidParameterError("tube: a band was given for a classical controller")
@@ -341,20 +351,21 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
             lo, hi = tube
         except (TypeError, ValueError) as exc:
             raise InvalidParameterError("tube: expected (lower, upper)") from exc
-        lo, hi = _arrays.signal("tube lower", lo, t), _arrays.signal("tube upper", hi, t)
+        lo, hi = _arrays.signal("tube lower", lo, grid), _arrays.signal("tube upper", hi, grid)
         if np.any(lo > hi):
             k = int(np.flatnonzero(lo > hi)[0])
             raise InvalidParameterError(f"tube: lower > upper at step {k}")
         band = (lo, hi)
+        edge = (lambda: lo, lambda: hi)
+        uc_rec = (lo[::every], hi[::every])
     else:
         band = (empty, empty)
-        if ctrl.tube_enabled:
-            lo, hi = np.full(n_steps, ctrl.tube[0]), np.full(n_steps, ctrl.tube[1])
-        else:
-            lo = hi = np.zeros(n_steps)
-    every = int(record_every)
-    common = dict(t=t[::every], r=r_arr[::every], d=d_arr[::every], uc_lower=lo[::every],
-                  uc_upper=hi[::every], dt=ctrl.dt, tube=ctrl.tube_enabled, record_every=every)
+        lo_v, hi_v = ctrl.tube if ctrl.tube_enabled else (0.0, 0.0)
+        edge = (lambda: np.full(n_steps, lo_v), lambda: np.full(n_steps, hi_v))
+        uc_rec = (_Deferred(lambda: np.full(rows, lo_v)), _Deferred(lambda: np.full(rows, hi_v)))
+    common = dict(t=_Deferred(lambda: grid.t[::every]), r=r_arr[::every], d=d_rec,
+                  uc_lower=uc_rec[0], uc_upper=uc_rec[1], dt=ctrl.dt, tube=ctrl.tube_enabled,
+                  record_every=every)
     if isinstance(ctrl, OutputFeedbackTMRAC):
         if plant.c is None:
             raise InvalidParameterError(
@@ -386,7 +397,7 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         values["e"] = _Deferred(lambda: np.subtract(out["x"], out["xr"]))
     if "omega" in wanted:
         values["omega"] = _Deferred(lambda: np.column_stack((out["x"], common["r"])))
-    edges = _Deferred(lambda: _core.reference_edges(ctrl, r_arr, lo, hi, every))
+    edges = _Deferred(lambda: _core.reference_edges(ctrl, r_arr, edge[0](), edge[1](), every))
     for j, k in enumerate(("xr_lower", "xr_upper")):
         values[k] = _Deferred(lambda j=j: edges()[j]) if k in wanted else None
     return SimulationResult(**common, **{k: values.get(k) for k in _SF_SIGNALS})

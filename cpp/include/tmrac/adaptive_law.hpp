@@ -60,6 +60,7 @@ class PIAdaptiveLaw {
       box_upper_ = robust.box_upper;
     }
     leak_ = Vector::Zero(m);
+    work_ = Vector::Zero(m);
     theta_i_ = theta0_;
   }
 
@@ -72,7 +73,7 @@ class PIAdaptiveLaw {
         robust_(o.robust_), box_(o.box_),
         box_lower_(o.box_ ? Vector(o.box_lower_) : Vector::Zero(o.theta_i_.size())),
         box_upper_(o.box_ ? Vector(o.box_upper_) : Vector::Zero(o.theta_i_.size())),
-        leak_(o.leak_), theta0_(o.theta0_), theta_i_(o.theta_i_) {}
+        leak_(o.leak_), work_(o.work_), theta0_(o.theta0_), theta_i_(o.theta_i_) {}
 
   Eigen::Index size() const noexcept { return theta_i_.size(); }
   const Vector& theta_i() const noexcept { return theta_i_; }
@@ -90,6 +91,20 @@ class PIAdaptiveLaw {
     } else {
       theta.noalias() = theta_i_ - gamma_p_ * eta;
     }
+  }
+
+  //! theta^T omega for theta = theta_I - s Gamma_p (S omega), evaluated as
+  //! theta_I^T omega - S omega^T (s Gamma_p) omega (equal up to rounding): both
+  //! products need omega only, so S, the end of the longest dependency chain
+  //! (through the reference model), enters in one last multiply-add.
+  template <class DerivedOmega>
+  double response(const Eigen::MatrixBase<DerivedOmega>& omega, double S) noexcept {
+    if (diagonal_) {
+      work_ = gamma_p_diag_.cwiseProduct(omega);
+    } else {
+      work_.noalias() = gamma_p_ * omega;
+    }
+    return theta_i_.dot(omega) - S * work_.dot(omega);
   }
 
   const RobustModification& robust() const noexcept { return robust_; }
@@ -146,6 +161,7 @@ class PIAdaptiveLaw {
   bool box_ = false;
   Vector box_lower_, box_upper_;
   Vector leak_;       // workspace: h Gamma_I theta_I
+  Vector work_;       // workspace: s Gamma_p omega
   Vector theta0_;
   Vector theta_i_;
 };

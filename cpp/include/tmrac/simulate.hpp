@@ -121,6 +121,13 @@ void check_record(const Record& m, Eigen::Index rows, Eigen::Index cols, const c
   if (m.size() != 0) check::shape(m, rows, cols, name);
 }
 
+//! Row j of a recorded signal, written at v's compile-time size.
+template <class Vector>
+void put_row(Eigen::Map<RowMatrix>& m, Eigen::Index j, const Vector& v) noexcept {
+  using Row = Eigen::Matrix<double, 1, Vector::SizeAtCompileTime>;
+  Eigen::Map<Row>(m.data() + j * m.cols(), v.size()) = v.transpose();
+}
+
 //! The measured state: the first n plant states (the rest, if any, are
 //! unmodelled dynamics the controller does not see).
 template <int N, int NP>
@@ -213,13 +220,13 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
     loop.check(k, u);
     if (k % every == 0) {
       const Eigen::Index j = k / every;
-      if (out.x.size()) out.x.row(j) = x.transpose();
-      if (out.xr.size()) out.xr.row(j) = ctrl.xr().transpose();
-      if (out.e.size()) out.e.row(j) = ctrl.e().transpose();
-      if (out.xr_lower.size()) out.xr_lower.row(j) = loop.lo.state().transpose();
-      if (out.xr_upper.size()) out.xr_upper.row(j) = loop.hi.state().transpose();
-      if (out.omega.size()) out.omega.row(j) = ctrl.omega().transpose();
-      if (out.theta.size()) out.theta.row(j) = ctrl.theta().transpose();
+      if (out.x.size()) detail::put_row(out.x, j, x);
+      if (out.xr.size()) detail::put_row(out.xr, j, ctrl.xr());
+      if (out.e.size()) detail::put_row(out.e, j, ctrl.e());
+      if (out.xr_lower.size()) detail::put_row(out.xr_lower, j, loop.lo.state());
+      if (out.xr_upper.size()) detail::put_row(out.xr_upper, j, loop.hi.state());
+      if (out.omega.size()) detail::put_row(out.omega, j, ctrl.omega());
+      if (out.theta.size()) detail::put_row(out.theta, j, ctrl.theta());
       if (out.u.size()) out.u(j) = u;
       if (out.ua.size()) out.ua(j) = ctrl.ua();
       if (out.uc.size()) out.uc(j) = ctrl.uc();

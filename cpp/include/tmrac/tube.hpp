@@ -18,7 +18,9 @@ struct Band {
 //! argmin over u_c in [lower, upper] of (v + g u_c)^2 with curvature g^2 > 0:
 //! the unconstrained minimiser -v/g clamped to the band, (16) and Remark 3.
 inline double tube_argmin(double v, double g, const Band& band) noexcept {
-  return std::clamp(-v / g, band.lower, band.upper);
+  // -v * (1/g), not -v/g (equal up to one rounding): g is known before v, so
+  // the division runs in parallel with the computation of v.
+  return std::clamp(-v * (1.0 / g), band.lower, band.upper);
 }
 
 }  // namespace tmrac

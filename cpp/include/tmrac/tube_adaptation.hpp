@@ -85,8 +85,8 @@ class TubeAdaptation {
     S_ = S;
     Sdz_ = dead_zone_ > 0.0 ? robust::dead_zone(S, dead_zone_) : S;
     eta_ = Sdz_ * omega;
-    law_.gains(eta_, theta_);
-    v_ = theta_.dot(omega);
+    law_.gains(eta_, theta_);  // recorded; v below does not wait for it
+    v_ = law_.response(omega, Sdz_);
     theta_c_ = gain_.value();
     if (tube_ && !second_) {
       uc_ = tube_argmin(v_, 1.0 + theta_c_, band_);
