@@ -169,27 +169,32 @@ Calibration calibrate() {
 
 // ---- the flop count of SPEC §5 -------------------------------------------------------
 
+//! What SPEC §5 requires per step for the benchmark problem, whose gains Gamma_I and
+//! Gamma_p are diagonal (gamma I): m products each, not m^2 (the library detects this).
 long step_flops(long n) {
   const long m = n + 1;
   return n              // e = x - x_r
          + 2 * n        // S = e . P b_r
-         + (n + 1)      // omega, eta = S omega
-         + 2 * m * m    // theta = theta_I - Gamma_p eta
+         + m            // omega, eta = S omega
+         + 2 * m        // theta = theta_I - Gamma_p eta (diagonal)
          + 2 * m        // v = theta . omega
          + 4            // argmin: 1 + theta_c, -v / g, clamp
          + 3            // u_a = v + theta_c u_c, u = u_a + u_c
          + 2 * n * n + 2 * n + 1  // x_r <- Phi x_r + Gamma (r + u_c)
-         + 2 * m * m    // theta_I <- theta_I - h s Gamma_I eta
+         + 2 * m        // theta_I <- theta_I - h s Gamma_I eta (diagonal)
          + 4;           // theta_c <- Pi(theta_c - h s gamma_c S u_c)
 }
 
 //! A second floor: the controller's own recurrence x_r,k -> u_c,k -> x_r,k+1 is one
-//! dependency chain that consecutive steps cannot overlap, whatever the flop count:
-//!   e = x - x_r (add), S = e.Pb (mul + ceil(log2 n) adds), eta = S omega (mul),
-//!   theta = theta_I - Gp eta (mul + ceil(log2 m) adds + sub), v = theta.omega (mul +
-//!   ceil(log2 m) adds), -v/g (div), clamp (max, min), r + u_c (add),
-//!   x_r' = Phi x_r + Gamma (r + u_c) (mul + add),
-//! with reductions as balanced trees, at the measured dependent latencies of each instruction.
+//! dependency chain that consecutive steps cannot overlap, whatever the flop count.
+//! As the library evaluates it (v = theta_I.omega - S omega.Gp omega, u_c = -v (1/g),
+//! the omega products and 1/g computed off the chain):
+//!   e = x - x_r (add), S = e.Pb (mul + ceil(log2 n) adds), v = a - S b (mul + sub),
+//!   -v (1/g) (mul), clamp (max, min), r + u_c (add), x_r' = Phi x_r + Gamma (r + u_c)
+//!   (mul + add),
+//! with reductions as balanced trees, at the measured dependent latencies of each
+//! instruction. (Evaluated literally in SPEC's order, eta -> theta -> v -> -v/g, the chain
+//! also holds eta's mul, theta's mul, adds and sub, v's adds and a division: 13-18 ns here.)
 int clog2(long v) {
   int k = 0;
   while ((1L << k) < v) ++k;
@@ -197,10 +202,9 @@ int clog2(long v) {
 }
 
 double latency_floor_ns(long n, const Calibration& c) {
-  const long m = n + 1;
-  const int adds = 1 + clog2(n) + clog2(m) + 1 + clog2(m) + 1 + 1;
-  const int muls = 5;
-  return adds * c.add_lat_ns + muls * c.mul_lat_ns + c.div_lat_ns + 2 * c.max_lat_ns;
+  const int adds = 1 + clog2(n) + 1 + 1 + 1;
+  const int muls = 4;
+  return adds * c.add_lat_ns + muls * c.mul_lat_ns + 2 * c.max_lat_ns;
 }
 
 // ---- the benchmark ------------------------------------------------------------------

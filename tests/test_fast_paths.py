@@ -146,6 +146,25 @@ def test_derived_signals_are_fields_of_a_frozen_result():
     np.testing.assert_array_equal(copy.xr_upper, res.xr_upper)
 
 
+@pytest.mark.parametrize("output", [False, True])
+def test_result_holds_exactly_its_fields(output):
+    # simulate builds results without the dataclass __init__: every field, nothing else.
+    if output:
+        ref = tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0])
+        ctrl = tmrac.OutputFeedbackTMRAC(ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1.0, 1.0),
+                                         gamma_i=5.0, gamma_p=0.5)
+        plant = tmrac.LinearPlant.from_transfer_function([1.0, 3.0], [1.0, 3.0, -10.0])
+    else:
+        ctrl, plant = problem(2)
+    res = tmrac.simulate(plant, ctrl, r=-2.0, t_final=0.2)
+    names = {f.name for f in dataclasses.fields(res)}
+    assert set(vars(res)) == names
+    for f in dataclasses.fields(res):
+        assert getattr(res, f.name) is not None, f.name
+    assert res.meta == {} and res.record_every == 1
+    assert res == res and repr(res).startswith(type(res).__name__)
+
+
 def test_signals_subset_of_derived_only():
     ctrl, plant = problem(2)
     full = tmrac.simulate(plant, ctrl, r=3.0, t_final=0.5)

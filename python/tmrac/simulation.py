@@ -379,7 +379,7 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
             ctrl, plant.A, plant.b, plant.c, plant.x0, r_arr, *band, d_arr,
             bool(allow_nonminimum_phase), every, max_abs, names, *modelled, p),
             progress, n_steps)
-        return OutputFeedbackResult(**common, **{k: out.get(k) for k in _OF_SIGNALS})
+        return _result(OutputFeedbackResult, common, {k: out.get(k) for k in _OF_SIGNALS})
     if allow_nonminimum_phase:
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
     wanted = _signal_list(signals, _SF_SIGNALS) or list(_SF_SIGNALS)
@@ -400,7 +400,15 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     edges = _Deferred(lambda: _core.reference_edges(ctrl, r_arr, edge[0](), edge[1](), every))
     for j, k in enumerate(("xr_lower", "xr_upper")):
         values[k] = _Deferred(lambda j=j: edges()[j]) if k in wanted else None
-    return SimulationResult(**common, **{k: values.get(k) for k in _SF_SIGNALS})
+    return _result(SimulationResult, common, {k: values.get(k) for k in _SF_SIGNALS})
+
+
+def _result(cls, common, signals):
+    """cls(**common, **signals) without the frozen dataclass's per-field __setattr__ (its
+    fields and defaults are the same; simulate calls this once per run)."""
+    res = cls.__new__(cls)
+    res.__dict__.update(common, **signals, meta={})
+    return res
 
 
 @dataclass(frozen=True)
