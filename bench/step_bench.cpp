@@ -281,6 +281,52 @@ Result run(int n, int reps, int batch, int run_len) {
   return res;
 }
 
+//! Throughput rather than latency: K independent closed loops (controller + plant each)
+//! stepped round-robin in one thread, as simulate_many's cases or a multi-axis machine
+//! could be. Their recurrences are independent, so the core can overlap them, and the cost
+//! per step approaches the work of a step instead of its dependency chain.
+//! Returns p50 ns per step of (loops - plants), as run() does.
+template <int N, int K = 4>
+double interleaved(int n, int reps, int batch) {
+  const bench::Problem pr = bench::problem(n);
+  const tmrac::ReferenceModel ref(pr.Ar, pr.br);
+  std::vector<tmrac::StateFeedbackTMRAC<N>> ctrl(K, tmrac::StateFeedbackTMRAC<N>(ref, pr.p));
+  std::vector<tmrac::LinearPlant<N>> plant(K, tmrac::LinearPlant<N>(pr.A, pr.b, pr.p.dt));
+  std::vector<double> u(static_cast<std::size_t>(K) * batch);
+  std::vector<double> t_loop, t_plant;
+  const double r = pr.r;
+  for (int rep = -20; rep < reps; ++rep) {
+    if (rep % 10 == 0) {  // 10 batches of 1000 steps: an Example-1-length run
+      for (auto& c : ctrl) c.reset();
+      for (auto& p : plant) p.reset();
+    }
+    std::vector<tmrac::LinearPlant<N>> shadow(plant);
+    auto t0 = Clock::now();
+    for (int k = 0; k < batch; ++k) {
+      for (int i = 0; i < K; ++i) {
+        const double uk = ctrl[i].step(plant[i].state(), r);
+        u[static_cast<std::size_t>(k) * K + i] = uk;
+        plant[i].advance(uk);
+      }
+    }
+    const double loop_ns = ns_since(t0);
+    t0 = Clock::now();
+    for (int k = 0; k < batch; ++k) {
+      for (int i = 0; i < K; ++i) shadow[i].advance(u[static_cast<std::size_t>(k) * K + i]);
+    }
+    const double plant_ns = ns_since(t0);
+    if (rep < 0) continue;
+    t_loop.push_back(loop_ns / (K * batch));
+    t_plant.push_back(plant_ns / (K * batch));
+  }
+  return bench::stats(t_loop).p50 - bench::stats(t_plant).p50;
+}
+
+void print_interleaved(int n, double ns, const Calibration& cal) {
+  const double floor_ns = static_cast<double>(step_flops(n)) / cal.peak_flops_per_ns();
+  std::printf("%3d  fixed   %6.1f  %6.2f %6.1f\n", n, ns, floor_ns, ns / floor_ns);
+}
+
 void print_row(int n, const char* kind, const Result& r, const Calibration& cal) {
   const long flops = step_flops(n);
   const double floor_ns = static_cast<double>(flops) / cal.peak_flops_per_ns();
@@ -329,5 +375,13 @@ int main(int argc, char** argv) {
   print_row(4, "dynamic", run<Eigen::Dynamic>(4, reps, batch, run_len), cal);
   print_row(8, "fixed", run<8>(8, reps, batch, run_len), cal);
   print_row(8, "dynamic", run<Eigen::Dynamic>(8, reps, batch, run_len), cal);
+  std::printf("\nthroughput: 4 independent closed loops stepped round-robin in one thread, "
+              "%d x 4 steps per repetition, p50 of (loops - plants) per step\n", batch);
+  std::printf("  n  size     step   flop   step/\n");
+  std::printf("              ns     floor  floor\n");
+  print_interleaved(1, interleaved<1>(1, reps / 4, batch), cal);
+  print_interleaved(2, interleaved<2>(2, reps / 4, batch), cal);
+  print_interleaved(4, interleaved<4>(4, reps / 4, batch), cal);
+  print_interleaved(8, interleaved<8>(8, reps / 4, batch), cal);
   return 0;
 }
