@@ -88,8 +88,6 @@ def test_step_non_numeric_x_raises_and_changes_nothing():
     ctrl, _ = problem(1)
     with pytest.raises(tmrac.InvalidParameterError, match=r"x: expected 1 floats, got list"):
         ctrl.step(["a"], 1.0)
-    with pytest.raises(tmrac.InvalidParameterError, match=r"x: expected shape \(1,\), got \(\)"):
-        ctrl.step(None, 1.0)
     assert ctrl.u == 0.0 and np.all(ctrl.theta_i_state == 0.0)
 
 
@@ -198,3 +196,56 @@ def test_recycled_memory_never_changes_a_result_still_held():
     again = tmrac.simulate(plant, ctrl, r=3.0, t_final=1.0)
     for k in ALL_SF:  # recycled memory holds exactly what a fresh run writes
         np.testing.assert_array_equal(getattr(again, k), kept[k], err_msg=k)
+
+
+def test_results_pickle_and_deepcopy_with_derived_signals_unread_or_read():
+    import copy
+    import pickle
+
+    ctrl, plant = problem(2)
+    res = tmrac.simulate(plant, ctrl, r=3.0, t_final=0.3)
+    _ = res.e  # one derived field read, the others still pending
+    again = pickle.loads(pickle.dumps(res))
+    clone = copy.deepcopy(res)
+    fresh = tmrac.simulate(plant, ctrl, r=3.0, t_final=0.3)
+    for other in (again, clone):
+        for f in dataclasses.fields(res):
+            a, b = getattr(other, f.name), getattr(fresh, f.name)
+            if isinstance(b, np.ndarray):
+                np.testing.assert_array_equal(a, b, err_msg=f.name)
+            else:
+                assert a == b, f.name
+
+
+def test_a_result_is_a_fixed_record_of_its_run():
+    ctrl, plant = problem(2)
+    r = square_wave(800)
+    lo, hi = np.full(800, -1.0), np.full(800, 0.5)
+    res = tmrac.simulate(plant, ctrl, r=r, t_final=0.8, tube=(lo, hi))
+    ref = tmrac.simulate(plant, ctrl, r=square_wave(800), t_final=0.8,
+                         tube=(np.full(800, -1.0), np.full(800, 0.5)))
+    r[:] = 0.0  # the caller's arrays change after the run ...
+    lo[:] = -3.0
+    for name in ("x", "u", "theta"):  # ... and its record cannot be written
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(res, name)[0] = 1.0
+    for name in ALL_SF + ("r", "uc_lower", "uc_upper", "t", "d"):
+        np.testing.assert_array_equal(getattr(res, name), getattr(ref, name), err_msg=name)
+        assert not getattr(res, name).flags.writeable, name
+
+
+def test_derived_signal_evaluated_once_across_threads():
+    from concurrent.futures import ThreadPoolExecutor
+
+    ctrl, plant = problem(3)
+    for _ in range(20):
+        res = tmrac.simulate(plant, ctrl, r=3.0, t_final=0.5)
+        with ThreadPoolExecutor(4) as pool:
+            got = list(pool.map(lambda name: getattr(res, name), ["xr_lower"] * 4 + ["e"] * 4))
+        assert all(g is got[0] for g in got[:4]) and all(g is got[4] for g in got[4:])
+
+
+def test_step_none_names_x():
+    ctrl, _ = problem(2)
+    with pytest.raises(tmrac.InvalidParameterError, match="x: expected 2 floats, got None"):
+        ctrl.step(None, 1.0)

@@ -686,6 +686,10 @@ PYBIND11_MODULE(_core, m) {
           // (pybind11's array and Eigen casters cost more than the step);
           // anything else goes through numpy's conversion.
           [](HSF& h, py::handle x, double r) {
+            if (x.is_none()) {
+              throw tmrac::InvalidParameter(
+                  "x", "expected " + std::to_string(h.order()) + " floats, got None");
+            }
             return h.visit([&](auto& c) {
               using State = typename std::decay_t<decltype(c)>::State;
               const Eigen::Index n = c.order();
@@ -765,6 +769,10 @@ PYBIND11_MODULE(_core, m) {
         py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"), py::arg("upper"),
         py::arg("d"), py::arg("record_every"), py::arg("max_abs"), py::arg("signals"),
         py::arg("progress") = nullptr);
+  m.def(
+      "_empty",
+      [](const std::vector<py::ssize_t>& shape) { return pooled(shape); }, py::arg("shape"),
+      "An uninitialised float64 array from the pool of result memory.");
   m.def("reference_edges", &reference_edges, py::arg("ctrl"), py::arg("r"), py::arg("lower"),
         py::arg("upper"), py::arg("record_every"),
         "(xr_lower, xr_upper) of a state-feedback run, as simulate_state_feedback records them.");

@@ -91,7 +91,7 @@ def signal(name, value, t):
                 raise InvalidParameterError(
                     f"{name}: expected {n} samples (one per step), got {arr.shape[0]}"
                 )
-            out = np.ascontiguousarray(arr)
+            out = np.array(arr, dtype=float)  # a copy: the caller may change theirs later
         else:
             raise InvalidParameterError(f"{name}: expected a number, a 1-D array or a callable")
     if not np.all(np.isfinite(out)):

@@ -307,6 +307,7 @@ def simulate_state_feedback(
     signals: Sequence[str],
     progress: Progress | None = ...,
 ) -> dict[str, _Array]: ...
+def _empty(shape: Sequence[int]) -> _Array: ...
 def reference_edges(
     ctrl: StateFeedbackTMRAC,
     r: _ArrayLike,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -205,6 +206,9 @@ _SF_DERIVED = ("e", "omega", "xr_lower", "xr_upper")
 _COMMON_DERIVED = ("t", "d", "uc_lower", "uc_upper")
 
 
+_EVALUATING = threading.RLock()  # one evaluation per deferred value, whatever the threads
+
+
 class _Deferred:
     """A value computed on first call, then kept."""
 
@@ -215,8 +219,16 @@ class _Deferred:
 
     def __call__(self):
         if self._fn is not None:
-            self._value, self._fn = self._fn(), None
+            with _EVALUATING:
+                if self._fn is not None:
+                    self._value, self._fn = _read_only(self._fn()), None
         return self._value
+
+
+def _read_only(value):
+    if isinstance(value, np.ndarray):
+        value.flags.writeable = False
+    return value
 
 
 class _DerivedSignal:
@@ -240,12 +252,22 @@ class _DerivedSignal:
         obj.__dict__[self.name] = value
 
 
+def _getstate(self):
+    # Deferred values hold closures: pickle and copy the evaluated fields.
+    return {k: getattr(self, k) for k in self.__dict__}
+
+
+def _setstate(self, state):
+    self.__dict__.update(state)
+
+
 for _cls, _names in ((SimulationResult, _SF_DERIVED + _COMMON_DERIVED),
                      (OutputFeedbackResult, _COMMON_DERIVED)):
     for _name in _names:
         _descriptor = _DerivedSignal()
         setattr(_cls, _name, _descriptor)
         _descriptor.__set_name__(_cls, _name)
+    _cls.__getstate__, _cls.__setstate__ = _getstate, _setstate
 del _cls, _names, _name, _descriptor
 
 
@@ -340,7 +362,7 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     empty = np.zeros(0)
     # Constant signals the loop does not need are made for the result on first access.
     if _arrays.constant(d) == 0.0:
-        d_arr, d_rec = empty, _Deferred(lambda: np.zeros(rows))
+        d_arr, d_rec = empty, _Deferred(lambda: _filled(rows, 0.0))
     else:
         d_arr = _arrays.signal("d", d, grid)
         d_rec = d_arr[::every]
@@ -362,8 +384,8 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         band = (empty, empty)
         lo_v, hi_v = ctrl.tube if ctrl.tube_enabled else (0.0, 0.0)
         edge = (lambda: np.full(n_steps, lo_v), lambda: np.full(n_steps, hi_v))
-        uc_rec = (_Deferred(lambda: np.full(rows, lo_v)), _Deferred(lambda: np.full(rows, hi_v)))
-    common = dict(t=_Deferred(lambda: grid.t[::every]), r=r_arr[::every], d=d_rec,
+        uc_rec = (_Deferred(lambda: _filled(rows, lo_v)), _Deferred(lambda: _filled(rows, hi_v)))
+    common = dict(t=_Deferred(lambda: _times(grid, every)), r=r_arr[::every], d=d_rec,
                   uc_lower=uc_rec[0], uc_upper=uc_rec[1], dt=ctrl.dt, tube=ctrl.tube_enabled,
                   record_every=every)
     if isinstance(ctrl, OutputFeedbackTMRAC):
@@ -394,13 +416,35 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         progress, n_steps)
     values = {k: out[k] if k in wanted else None for k in _SF_SIGNALS if k not in _SF_DERIVED}
     if "e" in wanted:
-        values["e"] = _Deferred(lambda: np.subtract(out["x"], out["xr"]))
+        values["e"] = _Deferred(
+            lambda: np.subtract(out["x"], out["xr"], out=_core._empty(out["x"].shape)))
     if "omega" in wanted:
-        values["omega"] = _Deferred(lambda: np.column_stack((out["x"], common["r"])))
+        values["omega"] = _Deferred(lambda: _regressor(out["x"], common["r"]))
     edges = _Deferred(lambda: _core.reference_edges(ctrl, r_arr, edge[0](), edge[1](), every))
     for j, k in enumerate(("xr_lower", "xr_upper")):
         values[k] = _Deferred(lambda j=j: edges()[j]) if k in wanted else None
     return _result(SimulationResult, common, {k: values.get(k) for k in _SF_SIGNALS})
+
+
+def _filled(rows, value):
+    out = _core._empty((rows,))
+    out.fill(value)
+    return out
+
+
+def _times(grid, every):
+    """t[::every] of the grid, without making the whole grid when it does not exist yet."""
+    if grid._t is not None:
+        return grid._t[::every]
+    return np.multiply(np.arange(0, grid.n, every), grid.dt, out=_core._empty((-(-grid.n // every),)))
+
+
+def _regressor(x, r):
+    """omega = [x, r], as the loop holds it."""
+    out = _core._empty((x.shape[0], x.shape[1] + 1))
+    out[:, :-1] = x
+    out[:, -1] = r
+    return out
 
 
 def _result(cls, common, signals):
@@ -408,6 +452,8 @@ def _result(cls, common, signals):
     fields and defaults are the same; simulate calls this once per run)."""
     res = cls.__new__(cls)
     res.__dict__.update(common, **signals, meta={})
+    for value in res.__dict__.values():  # the record of a run: read-only
+        _read_only(value)
     return res
 
 
