@@ -91,10 +91,10 @@ def test_step_non_numeric_x_raises_and_changes_nothing():
     assert ctrl.u == 0.0 and np.all(ctrl.theta_i_state == 0.0)
 
 
-def core_record(ctrl, plant, r, lo, hi, every):
+def core_record(ctrl, plant, r, lo, hi, every, d=np.zeros(0)):
     """Every signal as the C++ loop records it, asked of _core directly."""
     return _core.simulate_state_feedback(ctrl, plant.A, plant.b, plant.x0, r, lo, hi,
-                                         np.zeros(0), every, np.inf, list(ALL_SF), None)
+                                         d, every, np.inf, list(ALL_SF), None)
 
 
 CASES = {
@@ -104,6 +104,8 @@ CASES = {
     "decimated": dict(n=3, kw={}, band=None, every=7),
     "hedged": dict(n=1, kw=dict(u_max=2.0), band=None, every=1),
     "dynamic order": dict(n=9, kw={}, band=None, every=3),
+    "dynamic order, every step": dict(n=9, kw={}, band="moving", every=1),
+    "disturbed": dict(n=2, kw={}, band=None, every=1, d=0.3),
 }
 
 
@@ -119,8 +121,11 @@ def test_derived_signals_equal_what_the_loop_records(case):
                              record_every=case["every"])
         core = core_record(ctrl, plant, r, lo, hi, case["every"])
     else:
-        res = tmrac.simulate(plant, ctrl, r=r, t_final=steps * 1e-3, record_every=case["every"])
-        core = core_record(ctrl, plant, r, np.zeros(0), np.zeros(0), case["every"])
+        d = case.get("d", 0.0)
+        res = tmrac.simulate(plant, ctrl, r=r, t_final=steps * 1e-3, record_every=case["every"],
+                             d=d)
+        core = core_record(ctrl, plant, r, np.zeros(0), np.zeros(0), case["every"],
+                           np.full(steps, d) if d else np.zeros(0))
     for name in ALL_SF:
         np.testing.assert_array_equal(getattr(res, name), core[name], err_msg=name)
     if "u_max" in case["kw"]:  # hedging moves xr off the edges: they are not xr
@@ -172,6 +177,9 @@ def test_signals_subset_of_derived_only():
     edges = tmrac.simulate(plant, ctrl, r=3.0, t_final=0.5, signals=("xr_upper",))
     assert edges.u is None and edges.xr_lower is None
     np.testing.assert_array_equal(edges.xr_upper, full.xr_upper)
+    only_xr = tmrac.simulate(plant, ctrl, r=3.0, t_final=0.5, signals=("xr",))
+    assert only_xr.uc is None and only_xr.x is None
+    np.testing.assert_array_equal(only_xr.xr, full.xr)
 
 
 def test_recycled_memory_never_changes_a_result_still_held():

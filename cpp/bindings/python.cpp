@@ -170,6 +170,12 @@ py::array_t<double> pooled(std::vector<py::ssize_t> shape) {
   return py::array_t<double>(std::move(shape), owned->data, owner);
 }
 
+//! Marks a result array read-only once C++ has filled it: a result is the record of its run.
+py::array_t<double> read_only(py::array_t<double> a) {
+  py::detail::array_proxy(a.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+  return a;
+}
+
 //! The data of x if it is already a native, aligned, contiguous float64
 //! vector of length n (no conversion, no allocation), else nullptr.
 const double* float64_vector(py::handle x, Eigen::Index n) {
@@ -366,14 +372,16 @@ struct Outputs {
   Eigen::Map<tmrac::RowMatrix> mat(const char* name, Eigen::Index cols) {
     if (!wants(name)) return {nullptr, 0, cols};
     auto a = pooled({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(cols)});
-    arrays[name] = a;
-    return {a.mutable_data(), rows, cols};
+    double* data = a.mutable_data();
+    arrays[name] = read_only(std::move(a));
+    return {data, rows, cols};
   }
   Eigen::Map<VectorXd> vec(const char* name) {
     if (!wants(name)) return {nullptr, 0};
     auto a = pooled({static_cast<py::ssize_t>(rows)});
-    arrays[name] = a;
-    return {a.mutable_data(), rows};
+    double* data = a.mutable_data();
+    arrays[name] = read_only(std::move(a));
+    return {data, rows};
   }
 };
 
@@ -440,7 +448,7 @@ py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower,
       }
     });
   }
-  return py::make_tuple(lo_out, hi_out);
+  return py::make_tuple(read_only(std::move(lo_out)), read_only(std::move(hi_out)));
 }
 
 py::dict simulate_output_feedback(HOF& held, const MatrixXd& A, const VectorXd& b,

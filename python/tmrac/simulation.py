@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _arrays, _core
+from . import _arrays, _core, interop
 from ._core import InvalidParameterError
 from .controllers import OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant, coerce_plant
@@ -178,8 +178,6 @@ def _run(call, progress, n_steps):
 
 
 def _reject_transfer_function(obj, name):
-    from . import interop
-
     if interop.is_control_model(obj) and type(obj).__name__ == "TransferFunction":
         raise InvalidParameterError(
             f"{name}: state feedback compares states, and a transfer function fixes no state "
@@ -404,17 +402,11 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         return _result(OutputFeedbackResult, common, {k: out.get(k) for k in _OF_SIGNALS})
     if allow_nonminimum_phase:
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
-    wanted = _signal_list(signals, _SF_SIGNALS) or list(_SF_SIGNALS)
-    # The loop records what it alone knows; e, omega and the tube edges are derived from
-    # it on first access (bit for bit what the loop would have recorded).
-    recorded = [k for k in _SF_SIGNALS if k in wanted and k not in _SF_DERIVED]
-    for k in ("x", "xr"):
-        if k not in recorded and ("e" in wanted or (k == "x" and "omega" in wanted)):
-            recorded.append(k)
+    wanted, recorded = _sf_recorded(signals)
     out = _run(lambda p: _core.simulate_state_feedback(
         ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr, every, max_abs, recorded, p),
         progress, n_steps)
-    values = {k: out[k] if k in wanted else None for k in _SF_SIGNALS if k not in _SF_DERIVED}
+    values = {k: out.get(k) if k in wanted else None for k in _SF_SIGNALS}
     if "e" in wanted:
         values["e"] = _Deferred(
             lambda: np.subtract(out["x"], out["xr"], out=_core._empty(out["x"].shape)))
@@ -424,6 +416,19 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     for j, k in enumerate(("xr_lower", "xr_upper")):
         values[k] = _Deferred(lambda j=j: edges()[j]) if k in wanted else None
     return _result(SimulationResult, common, {k: values.get(k) for k in _SF_SIGNALS})
+
+
+def _sf_recorded(signals):
+    """(signals wanted, signals the loop must record for them). The loop records what it
+    alone knows; e, omega and the tube edges are derived from it on first access, bit for
+    bit what the loop would have recorded."""
+    wanted = _SF_SIGNALS if signals is None else _signal_list(signals, _SF_SIGNALS)
+    needs = set(wanted)
+    if "e" in needs:
+        needs |= {"x", "xr"}
+    if "omega" in needs:
+        needs.add("x")
+    return wanted, [k for k in _SF_SIGNALS if k in needs and k not in _SF_DERIVED]
 
 
 def _filled(rows, value):
@@ -452,7 +457,7 @@ def _result(cls, common, signals):
     fields and defaults are the same; simulate calls this once per run)."""
     res = cls.__new__(cls)
     res.__dict__.update(common, **signals, meta={})
-    for value in res.__dict__.values():  # the record of a run: read-only
+    for value in common.values():  # the record of a run: read-only (C++ marks its own arrays)
         _read_only(value)
     return res
 
