@@ -4,6 +4,7 @@ result memory."""
 
 import dataclasses
 import gc
+import re
 
 import numpy as np
 import pytest
@@ -73,15 +74,10 @@ def test_step_converts_float32_and_ints_like_numpy():
                                       (np.float64(0.5), "()"), ([], "(0,)")])
 def test_step_wrong_shape_names_x(x, shape):
     ctrl, _ = problem(1)
-    with pytest.raises(tmrac.InvalidParameterError, match=rf"x: expected shape \(1,\), got {re_escape(shape)}"):
+    with pytest.raises(tmrac.InvalidParameterError,
+                       match=rf"x: expected shape \(1,\), got {re.escape(shape)}"):
         ctrl.step(x, 1.0)
     assert ctrl.u == 0.0 and np.all(ctrl.theta_i_state == 0.0)
-
-
-def re_escape(s):
-    import re
-
-    return re.escape(s)
 
 
 def test_step_non_numeric_x_raises_and_changes_nothing():

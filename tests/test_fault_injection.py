@@ -10,21 +10,13 @@ import re
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
 import tmrac
 from tmrac import BadSampleError, InvalidParameterError, SimulationError, StepStatus
+from scipy_reference import zoh
 
 DT = 1e-3
 NAN, INF = math.nan, math.inf
-
-
-def zoh(A, b, h):
-    n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n], M[:n, n] = A * h, b * h
-    E = expm(M)
-    return E[:n, :n], E[:n, n]
 
 
 # Example 1 (SPEC §6) and a matched 2nd-order plant (A = A_r - b θx*ᵀ, b = b_r/θr*, θr* = -2).

@@ -11,23 +11,14 @@ Euler, theta_c by the clipped Euler step with e in place of S.
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from scipy.linalg import expm
 from scipy.signal import tf2ss
 
 import tmrac
+from scipy_reference import zoh
 
 RTOL = ATOL = 1e-9
 SIGNALS = ("y", "yr", "e", "yr_lower", "yr_upper", "u", "ua", "uc", "omega", "theta",
            "theta_c")
-
-
-def zoh(A, b, h):
-    n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n] = A * h
-    M[:n, n] = b * h
-    E = expm(M)
-    return E[:n, :n], E[:n, n]
 
 
 def realise(num, den, rng):

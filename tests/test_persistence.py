@@ -14,10 +14,10 @@ import pickle
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
 import tmrac
 from tmrac import InvalidParameterError
+from scipy_reference import zoh
 
 DT = 1e-3
 STEPS = 4000
@@ -27,14 +27,6 @@ SPLITS = sorted(int(k) for k in RNG.integers(1, STEPS - 1, size=3))  # seeded ra
 AR, BR = np.array([[0.0, 1.0], [-6.0, -5.0]]), np.array([0.0, 3.0])
 THR, THX = 1.5, np.array([-2.0, 1.0])  # matched plant: A = A_r - b θx*ᵀ, b = b_r/θr*
 SF_PLANT = (AR - np.outer(BR / THR, THX), BR / THR)
-
-
-def zoh(A, b, h):
-    n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n], M[:n, n] = A * h, b * h
-    E = expm(M)
-    return E[:n, :n], E[:n, n]
 
 
 def make_sf(tube=(-1.0, 1.0), **kw):

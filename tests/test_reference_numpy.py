@@ -8,22 +8,14 @@ clipped Euler on theta_c, one step in the order of SPEC §5.
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from scipy.linalg import expm, solve_continuous_lyapunov
+from scipy.linalg import solve_continuous_lyapunov
 
 import tmrac
+from scipy_reference import zoh
 
 RTOL = ATOL = 1e-9
 SIGNALS = ("x", "xr", "e", "u", "ua", "uc", "S", "theta", "theta_c", "omega",
            "xr_lower", "xr_upper")
-
-
-def zoh(A, b, h):
-    n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n] = A * h
-    M[:n, n] = b * h
-    E = expm(M)
-    return E[:n, :n], E[:n, n]
 
 
 def reference_run(A, b, x0, Ar, br, h, r, d, band, Gi, Gp, gc, eps, Q, theta0, thc0, s, xr0):

@@ -27,10 +27,11 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from scipy.linalg import expm, solve_continuous_lyapunov
+from scipy.linalg import solve_continuous_lyapunov
 from scipy.signal import tf2ss
 
 import tmrac
+from scipy_reference import zoh
 
 RTOL = ATOL = 1e-9
 SF_SIGNALS = ("x", "xr", "e", "u", "ua", "uc", "S", "theta", "theta_c", "omega",
@@ -44,14 +45,6 @@ ROBUST_KEYS = ("parametrization", "sigma", "sigma0", "M0", "nu", "dead_zone", "t
 # --------------------------------------------------------------------------------------
 # the independent reference
 # --------------------------------------------------------------------------------------
-
-def zoh(A, b, h):
-    n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n] = A * h
-    M[:n, n] = b * h
-    E = expm(M)
-    return E[:n, :n], E[:n, n]
 
 
 def dead_zone(S, g0):

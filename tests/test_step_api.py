@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
 import tmrac
+from scipy_reference import zoh as zoh_plant
 
 
 def example1_controller(**kw):
@@ -14,14 +14,6 @@ def example1_controller(**kw):
     args = dict(dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, gamma_c=1.0, eps=0.5, Q=5.0)
     args.update(kw)
     return tmrac.StateFeedbackTMRAC(ref, **args)
-
-
-def zoh_plant(A, b, dt):
-    n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n], M[:n, n] = A * dt, b * dt
-    E = expm(M)
-    return E[:n, :n], E[:n, n]
 
 
 def manual_loop(ctrl, A, b, r, steps):

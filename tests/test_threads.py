@@ -13,9 +13,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
 import tmrac
+from scipy_reference import zoh
 
 DT = 1e-3
 REF1 = tmrac.ReferenceModel(A=[[-5.0]], b=[2.0])
@@ -139,14 +139,6 @@ def test_a_diverging_run_fails_alone(sequential):
 
 
 # ---------------------------------------------------------------- hand-driven loops
-
-
-def zoh(A, b, h):
-    n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n], M[:n, n] = A * h, b * h
-    E = expm(M)
-    return E[:n, :n], E[:n, n]
 
 
 def hand_loop(job, steps=8000, faults=True):

@@ -3,11 +3,11 @@ an augmented plant built independently with SciPy."""
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 from scipy.signal import tf2ss
 
 import tmrac
 from tmrac import InvalidParameterError
+from scipy_reference import zoh
 
 # 1 + Delta_m = 900 / (s^2 + 42 s + 900): a fast, well damped actuator. (One at 10 rad/s
 # makes Example 1's loop diverge without robust terms.)
@@ -21,14 +21,6 @@ def augmented(A, b, actuator_num, actuator_den):
     A_full = np.block([[A, b[:, None] @ Ca], [np.zeros((m, n)), Aa]])
     b_full = np.r_[b * Da[0, 0], Ba[:, 0]]
     return A_full, b_full
-
-
-def zoh(A, b, h):
-    n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n], M[:n, n] = A * h, b * h
-    E = expm(M)
-    return E[:n, :n], E[:n, n]
 
 
 def example1_ctrl(**kw):

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -286,8 +287,14 @@ py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>
   }
   const Eigen::Index steps = r.cols(), n = cases ? ctrls[0]->order() : 0;
   const auto opt = options(1, max_abs);
+  auto index_of = [&](const char* name) {
+    return static_cast<std::size_t>(
+        std::find_if(specs.begin(), specs.end(),
+                     [&](const SignalSpec& sp) { return std::string(sp.name) == name; }) -
+        specs.begin());
+  };
   // u and e feed the metrics, so they are recorded (into scratch) even when not kept.
-  const std::size_t k_u = sf ? 7 : 8, k_e = sf ? 2 : 5;
+  const std::size_t k_u = index_of("u"), k_e = index_of("e");
   std::vector<bool> wanted(specs.size(), false);
   py::dict out;
   std::vector<double*> base(specs.size(), nullptr);
@@ -416,17 +423,11 @@ py::dict simulate_state_feedback(HSF& held, const MatrixXd& A, const VectorXd& b
   return o.arrays;
 }
 
-//! The tube edges of a state-feedback run, as simulate() records them: the
-//! reference model from x_r(0) driven by r + lower and r + upper (by r alone
-//! for classical MRAC), every record_every-th state.
+//! tmrac::tube_edges into two pooled arrays.
 py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower,
                           const CRefV& upper, Eigen::Index record_every) {
-  const Eigen::Index steps = r.size(), n = held.order();
-  if (record_every < 1) throw tmrac::InvalidParameter("record_every", "must be >= 1");
-  if (lower.size() != steps || upper.size() != steps) {
-    throw tmrac::InvalidParameter("tube", "needs one lower and upper edge per step");
-  }
-  const Eigen::Index rows = (steps + record_every - 1) / record_every;
+  const auto opt = options(record_every, std::numeric_limits<double>::infinity());
+  const Eigen::Index rows = tmrac::recorded_rows(r.size(), opt), n = held.order();
   auto lo_out = pooled({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(n)});
   auto hi_out = pooled({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(n)});
   Eigen::Map<tmrac::RowMatrix> lo_rec(lo_out.mutable_data(), rows, n);
@@ -434,18 +435,7 @@ py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower,
   {
     py::gil_scoped_release release;
     held.visit([&](const auto& ctrl) {
-      auto lo = ctrl.reference_discrete();
-      lo.set_state(ctrl.xr0());
-      auto hi = lo;
-      const bool tube = ctrl.tube_enabled();
-      for (Eigen::Index k = 0; k < steps; ++k) {
-        if (k % record_every == 0) {
-          lo_rec.row(k / record_every) = lo.state().transpose();
-          hi_rec.row(k / record_every) = hi.state().transpose();
-        }
-        lo.advance(tube ? r(k) + lower(k) : r(k));
-        hi.advance(tube ? r(k) + upper(k) : r(k));
-      }
+      tmrac::tube_edges(ctrl, r, lower, upper, lo_rec, hi_rec, record_every);
     });
   }
   return py::make_tuple(read_only(std::move(lo_out)), read_only(std::move(hi_out)));

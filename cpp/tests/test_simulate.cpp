@@ -113,6 +113,22 @@ void check_against_hand_loop(const tt::Case& c, const VectorXd& x0, const Vector
     plant.advance(u, d.size() != 0 ? d(k) : 0.0);
   }
   CHECK(mismatched_rows == 0);
+
+  // tube_edges() gives the recorded edges without the loop, also decimated.
+  const VectorXd lo_all = banded ? lower : VectorXd::Constant(steps, c.p.band.lower);
+  const VectorXd hi_all = banded ? upper : VectorXd::Constant(steps, c.p.band.upper);
+  for (Eigen::Index every : {1, 7}) {
+    const Eigen::Index rows = (steps + every - 1) / every;
+    RowMatrix lo(rows, n), hi(rows, n);
+    Eigen::Map<RowMatrix> lo_map(lo.data(), rows, n), hi_map(hi.data(), rows, n);
+    tmrac::tube_edges(ctrl, r, lo_all, hi_all, lo_map, hi_map, every);
+    bool same = true;
+    for (Eigen::Index j = 0; j < rows; ++j) {
+      same = same && tt::bitwise_equal(lo.row(j), out.lo.row(j * every)) &&
+             tt::bitwise_equal(hi.row(j), out.hi.row(j * every));
+    }
+    CHECK_MESSAGE(same, "tube_edges, record_every = " << every);
+  }
 }
 
 }  // namespace
@@ -173,6 +189,19 @@ TEST_CASE("simulate: InvalidParameter for mismatched records and inputs") {
   {
     Storage s(steps, n);
     CHECK(run(s, none, none, none, r) == "<no throw>");
+  }
+  {  // tube_edges: band and outputs sized to the run, record_every >= 1
+    RowMatrix lo(steps, n), hi(steps, n), short_lo(steps - 1, n);
+    Eigen::Map<RowMatrix> l(lo.data(), steps, n), h(hi.data(), steps, n);
+    Eigen::Map<RowMatrix> sl(short_lo.data(), steps - 1, n);
+    const VectorXd band = VectorXd::Ones(steps), short_band = VectorXd::Ones(steps - 1);
+    auto edges = [&](const VectorXd& b, Eigen::Map<RowMatrix>& lo_out, Eigen::Index every) {
+      return thrown_parameter([&] { tmrac::tube_edges(ctrl, r, b, band, lo_out, h, every); });
+    };
+    CHECK(edges(band, l, 1) == "<no throw>");
+    CHECK(edges(short_band, l, 1) == "tube lower");
+    CHECK(edges(band, sl, 1) == "xr_lower");
+    CHECK(edges(band, l, 0) == "record_every");
   }
   // Each record field one size off, in rows or columns.
   const std::function<void(Storage&)> edits[] = {

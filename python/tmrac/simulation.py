@@ -383,7 +383,7 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         lo_v, hi_v = ctrl.tube if ctrl.tube_enabled else (0.0, 0.0)
         edge = (lambda: np.full(n_steps, lo_v), lambda: np.full(n_steps, hi_v))
         uc_rec = (_Deferred(lambda: _filled(rows, lo_v)), _Deferred(lambda: _filled(rows, hi_v)))
-    common = dict(t=_Deferred(lambda: _times(grid, every)), r=r_arr[::every], d=d_rec,
+    common = dict(t=_Deferred(lambda: grid.t[::every]), r=r_arr[::every], d=d_rec,
                   uc_lower=uc_rec[0], uc_upper=uc_rec[1], dt=ctrl.dt, tube=ctrl.tube_enabled,
                   record_every=every)
     if isinstance(ctrl, OutputFeedbackTMRAC):
@@ -435,13 +435,6 @@ def _filled(rows, value):
     out = _core._empty((rows,))
     out.fill(value)
     return out
-
-
-def _times(grid, every):
-    """t[::every] of the grid, without making the whole grid when it does not exist yet."""
-    if grid._t is not None:
-        return grid._t[::every]
-    return np.multiply(np.arange(0, grid.n, every), grid.dt, out=_core._empty((-(-grid.n // every),)))
 
 
 def _regressor(x, r):

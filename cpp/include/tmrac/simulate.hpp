@@ -139,6 +139,14 @@ decltype(auto) measured_state(const LinearPlant<NP>& plant, Eigen::Index n) {
   }
 }
 
+//! The tube edges one step on: the reference model driven by r + u_c^- and
+//! r + u_c^+ (by r alone for classical MRAC).
+template <class Zoh>
+void advance_edges(Zoh& lo, Zoh& hi, bool tube, double r, const Band& band) noexcept {
+  lo.advance(tube ? r + band.lower : r);
+  hi.advance(tube ? r + band.upper : r);
+}
+
 //! What both simulate() loops do around the step: the divergence check,
 //! the tube edges (the reference model driven by r + u_c^- and r + u_c^+),
 //! progress, and restoring the band at the end. Built after ctrl.reset().
@@ -163,11 +171,8 @@ struct LoopSupport {
 
   void advance(Eigen::Index k, double r) {
     if (options.progress && (k & 1023) == 0) options.progress->store(k, std::memory_order_relaxed);
-    if (edges) {  // two more reference-model steps: only when recorded
-      const Band& b = ctrl.band();
-      lo.advance(ctrl.tube_enabled() ? r + b.lower : r);
-      hi.advance(ctrl.tube_enabled() ? r + b.upper : r);
-    }
+    // two more reference-model steps: only when recorded
+    if (edges) advance_edges(lo, hi, ctrl.tube_enabled(), r, ctrl.band());
   }
 
   void finish(Eigen::Index steps) {
@@ -237,6 +242,36 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
     plant.advance(u, d.size() != 0 ? d(k) : 0.0);
   }
   loop.finish(steps);
+}
+
+//! The tube edges xr_lower and xr_upper of a state-feedback run exactly as
+//! simulate() records them, without running the loop: the reference model
+//! from ctrl's x_r(0), driven by r + lower and r + upper (per-step band; by r
+//! alone for classical MRAC), every record_every-th state into lo and hi
+//! (ceil(steps / record_every) x n each). Throws InvalidParameter on sizes.
+template <int N>
+void tube_edges(const StateFeedbackTMRAC<N>& ctrl, const Eigen::Ref<const Eigen::VectorXd>& r,
+                const Eigen::Ref<const Eigen::VectorXd>& lower,
+                const Eigen::Ref<const Eigen::VectorXd>& upper, Eigen::Map<RowMatrix>& lo,
+                Eigen::Map<RowMatrix>& hi, Eigen::Index record_every = 1) {
+  SimulationOptions options;
+  options.record_every = record_every;
+  detail::check_options(options);
+  const Eigen::Index steps = r.size(), rows = recorded_rows(steps, options);
+  check::shape(lower, steps, 1, "tube lower");
+  check::shape(upper, steps, 1, "tube upper");
+  check::shape(lo, rows, ctrl.order(), "xr_lower");
+  check::shape(hi, rows, ctrl.order(), "xr_upper");
+  ZohSystem<N> edge_lo(ctrl.reference_discrete()), edge_hi(edge_lo);
+  edge_lo.set_state(ctrl.xr0());
+  edge_hi.set_state(ctrl.xr0());
+  for (Eigen::Index k = 0; k < steps; ++k) {
+    if (k % record_every == 0) {
+      detail::put_row(lo, k / record_every, edge_lo.state());
+      detail::put_row(hi, k / record_every, edge_hi.state());
+    }
+    detail::advance_edges(edge_lo, edge_hi, ctrl.tube_enabled(), r(k), Band{lower(k), upper(k)});
+  }
 }
 
 //! Row k holds the values at t_k = k h, before the update of step k.
