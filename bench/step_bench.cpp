@@ -185,26 +185,37 @@ long step_flops(long n) {
          + 4;           // theta_c <- Pi(theta_c - h s gamma_c S u_c)
 }
 
-//! A second floor: the controller's own recurrence x_r,k -> u_c,k -> x_r,k+1 is one
-//! dependency chain that consecutive steps cannot overlap, whatever the flop count.
-//! As the library evaluates it (v = theta_I.omega - S omega.Gp omega, u_c = -v (1/g),
-//! the omega products and 1/g computed off the chain):
-//!   e = x - x_r (add), S = e.Pb (mul + ceil(log2 n) adds), v = a - S b (mul + sub),
-//!   -v (1/g) (mul), clamp (max, min), r + u_c (add), x_r' = Phi x_r + Gamma (r + u_c)
-//!   (mul + add),
-//! with reductions as balanced trees, at the measured dependent latencies of each
-//! instruction. (Evaluated literally in SPEC's order, eta -> theta -> v -> -v/g, the chain
-//! also holds eta's mul, theta's mul, adds and sub, v's adds and a division: 13-18 ns here.)
+//! A second floor: the controller's own recurrences, which consecutive steps cannot
+//! overlap whatever the flop count. There are two; the longer one bounds a single loop.
+//! (a) x_r,k -> u_c,k -> x_r,k+1, as the library evaluates it (v = theta_I.omega -
+//!     S omega.Gp omega, u_c = -v (1/g), the omega products and 1/g computed off it):
+//!     e = x - x_r (add), S = e.Pb (mul + ceil(log2 n) adds), v = a - S b (mul + sub),
+//!     -v (1/g) (mul), clamp (max, min), r + u_c (add), Phi x_r + Gamma (r + u_c) (mul + add).
+//! (b) theta_c,k -> u_c,k -> theta_c,k+1: g = 1 + theta_c (add), 1/g (div), -v (1/g)
+//!     (mul), clamp (max, min), (h s gamma_c S) u_c (mul), theta_c - that (sub), the
+//!     projection (max). The division makes (b) the longer one for small n.
+//! Reductions as balanced trees, at the measured dependent latency of each instruction;
+//! the store and reload of the state between calls are not counted. (Evaluated literally
+//! in SPEC's order, eta -> theta -> v -> -v/g, chain (a) also holds eta's mul, theta's
+//! mul, adds and sub, v's adds and the division: 13-18 ns here.)
 int clog2(long v) {
   int k = 0;
   while ((1L << k) < v) ++k;
   return k;
 }
 
-double latency_floor_ns(long n, const Calibration& c) {
+double reference_chain_ns(long n, const Calibration& c) {
   const int adds = 1 + clog2(n) + 1 + 1 + 1;
   const int muls = 4;
   return adds * c.add_lat_ns + muls * c.mul_lat_ns + 2 * c.max_lat_ns;
+}
+
+double correction_chain_ns(const Calibration& c) {
+  return 2 * c.add_lat_ns + c.div_lat_ns + 2 * c.mul_lat_ns + 3 * c.max_lat_ns;
+}
+
+double latency_floor_ns(long n, const Calibration& c) {
+  return std::max(reference_chain_ns(n, c), correction_chain_ns(c));
 }
 
 // ---- the benchmark ------------------------------------------------------------------
@@ -360,6 +371,10 @@ int main(int argc, char** argv) {
               "(independent)\n",
               cal.fma_ns, cal.peak_flops_per_ns(), cal.fma_lat_ns, 4.0 / cal.fma_lat_ns,
               cal.add_lat_ns, cal.mul_lat_ns, cal.div_lat_ns, cal.max_lat_ns, cal.muladd_ns);
+  std::printf("recurrence floors (lat): x_r -> u_c -> x_r %.1f / %.1f / %.1f / %.1f ns (n = 1 / "
+              "2 / 4 / 8), theta_c -> 1/(1 + theta_c) -> u_c -> theta_c %.1f ns\n",
+              reference_chain_ns(1, cal), reference_chain_ns(2, cal), reference_chain_ns(4, cal),
+              reference_chain_ns(8, cal), correction_chain_ns(cal));
   std::printf("batch %d steps, %d repetitions per row (+%d warm-up), reset every %d steps; "
               "ns per step; stats over repetitions\n",
               batch, reps, 2 * std::max(1, run_len / batch), run_len);

@@ -36,6 +36,15 @@ void check_against_dense(Eigen::Index m, const tmrac::RobustModification& robust
     const Eigen::VectorXd dense_theta = theta_i - sgp * eta;
     for (Eigen::Index i = 0; i < m; ++i) REQUIRE(theta(i) == dense_theta(i));
     const double S = uni(rng);
+    Eigen::VectorXd omega(m);
+    for (Eigen::Index i = 0; i < m; ++i) omega(i) = uni(rng);
+    const Eigen::VectorXd sgp_omega = sgp * omega;
+    double quad = 0.0, lin = 0.0;  // in index order, as the dot products of size <= 2 sum
+    for (Eigen::Index i = 0; i < m; ++i) quad += sgp_omega(i) * omega(i);
+    for (Eigen::Index i = 0; i < m; ++i) lin += theta_i(i) * omega(i);
+    const double v = law.response(Eigen::Matrix<double, M, 1>(omega), S);
+    if (m <= 2) REQUIRE(v == lin - S * quad);
+    REQUIRE(v == doctest::Approx(lin - S * quad).epsilon(1e-14));
     law.advance(eta, S);
     const double sigma = robust.sigma + robust.nu * std::abs(S) +
                          tmrac::robust::switching_sigma(theta_i.norm(), robust.sigma0, robust.M0);

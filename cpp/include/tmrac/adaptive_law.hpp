@@ -54,7 +54,9 @@ class PIAdaptiveLaw {
     leak_gain_diag_ = leak_gain_.diagonal();
     robust::check(robust, m, Eigen::VectorXd(theta0_));
     robust_ = robust;
+    leaking_ = robust.leaks();
     box_ = robust.box_lower.size() != 0;
+    plain_ = diagonal_ && !leaking_ && !std::isfinite(robust.ball_radius) && !box_;
     if (box_) {
       box_lower_ = robust.box_lower;
       box_upper_ = robust.box_upper;
@@ -70,7 +72,7 @@ class PIAdaptiveLaw {
       : gamma_p_(o.gamma_p_), step_gain_(o.step_gain_), leak_gain_(o.leak_gain_),
         diagonal_(o.diagonal_), gamma_p_diag_(o.gamma_p_diag_),
         step_gain_diag_(o.step_gain_diag_), leak_gain_diag_(o.leak_gain_diag_),
-        robust_(o.robust_), box_(o.box_),
+        robust_(o.robust_), leaking_(o.leaking_), box_(o.box_), plain_(o.plain_),
         box_lower_(o.box_ ? Vector(o.box_lower_) : Vector::Zero(o.theta_i_.size())),
         box_upper_(o.box_ ? Vector(o.box_upper_) : Vector::Zero(o.theta_i_.size())),
         leak_(o.leak_), work_(o.work_), theta0_(o.theta0_), theta_i_(o.theta_i_) {}
@@ -82,11 +84,15 @@ class PIAdaptiveLaw {
   template <class Derived>
   void set_theta_i(const Eigen::MatrixBase<Derived>& theta_i) noexcept { theta_i_ = theta_i; }
 
+  //! Diagonal gains and no robust modification: the case gains<true>,
+  //! response<true> and advance<true> compute without testing for the others.
+  bool plain() const noexcept { return plain_; }
+
   //! theta = theta_I - s Gamma_p eta.
-  template <class DerivedEta, class DerivedTheta>
+  template <bool Plain = false, class DerivedEta, class DerivedTheta>
   void gains(const Eigen::MatrixBase<DerivedEta>& eta,
              Eigen::MatrixBase<DerivedTheta>& theta) const noexcept {
-    if (diagonal_) {
+    if (Plain || diagonal_) {
       theta = theta_i_ - gamma_p_diag_.cwiseProduct(eta);
     } else {
       theta.noalias() = theta_i_ - gamma_p_ * eta;
@@ -97,13 +103,12 @@ class PIAdaptiveLaw {
   //! theta_I^T omega - S omega^T (s Gamma_p) omega (equal up to rounding): both
   //! products need omega only, so S, the end of the longest dependency chain
   //! (through the reference model), enters in one last multiply-add.
-  template <class DerivedOmega>
+  template <bool Plain = false, class DerivedOmega>
   double response(const Eigen::MatrixBase<DerivedOmega>& omega, double S) noexcept {
-    if (diagonal_) {
-      work_ = gamma_p_diag_.cwiseProduct(omega);
-    } else {
-      work_.noalias() = gamma_p_ * omega;
+    if (Plain || diagonal_) {
+      return theta_i_.dot(omega) - S * gamma_p_diag_.cwiseProduct(omega).dot(omega);
     }
+    work_.noalias() = gamma_p_ * omega;
     return theta_i_.dot(omega) - S * work_.dot(omega);
   }
 
@@ -111,9 +116,13 @@ class PIAdaptiveLaw {
 
   //! theta_I <- Pi(theta_I - h s Gamma_I eta - h sigma Gamma_I theta_I), with
   //! sigma = the fixed, switching and e-modification terms (S for the last).
-  template <class DerivedEta>
+  template <bool Plain = false, class DerivedEta>
   void advance(const Eigen::MatrixBase<DerivedEta>& eta, double S = 0.0) noexcept {
-    const bool leaking = robust_.leaks();
+    if constexpr (Plain) {
+      theta_i_ -= step_gain_diag_.cwiseProduct(eta);
+      return;
+    }
+    const bool leaking = leaking_;
     double sigma = 0.0;
     if (leaking) {
       sigma = robust_.sigma + robust_.nu * std::abs(S) +
@@ -158,7 +167,9 @@ class PIAdaptiveLaw {
   bool diagonal_ = false;  // s Gamma_p and h s Gamma_I both diagonal
   Vector gamma_p_diag_, step_gain_diag_, leak_gain_diag_;
   RobustModification robust_;
+  bool leaking_ = false;   // robust_.leaks()
   bool box_ = false;
+  bool plain_ = false;     // diagonal_, and no leakage, ball or box
   Vector box_lower_, box_upper_;
   Vector leak_;       // workspace: h Gamma_I theta_I
   Vector work_;       // workspace: s Gamma_p omega

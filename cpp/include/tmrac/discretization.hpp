@@ -62,8 +62,13 @@ class ZohSystem {
   void set_state(const Eigen::MatrixBase<Derived>& x) noexcept { x_ = x; }
 
   void advance(double u) noexcept {
-    next_.noalias() = Phi_ * x_;
-    x_ = next_ + Gamma_ * u;
+    if constexpr (N == Eigen::Dynamic) {
+      next_.noalias() = Phi_ * x_;  // a member: a temporary would allocate
+      x_ = next_ + Gamma_ * u;
+    } else {
+      const Vector next = Phi_ * x_;  // kept in registers
+      x_ = next + Gamma_ * u;
+    }
   }
 
  private:

@@ -146,7 +146,7 @@ class OutputFeedbackTMRAC
       return u_;
     }
     u_ = u;
-    ref_.advance(r + core_.uc() + core_.hedge());
+    ref_.advance(core_.reference_input(r));
     if (n_ > 1) {
       filter_u_.advance(u);
       filter_y_.advance(y);

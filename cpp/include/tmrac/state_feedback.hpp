@@ -70,28 +70,7 @@ class StateFeedbackTMRAC
   //! A bad sample returns the last good u and leaves every state untouched.
   template <class Derived>
   double step(const Eigen::MatrixBase<Derived>& x, double r) noexcept {
-    if (x.size() != n_ || !std::isfinite(r) || !x.allFinite()) {
-      status_ = StepStatus::invalid_input;
-      return u_;
-    }
-    xr_ = ref_.state();
-    e_ = x - xr_;
-    if constexpr (N == Eigen::Dynamic) {
-      omega_.head(n_) = x;
-    } else {
-      omega_.template head<N>() = x;
-    }
-    omega_(n_) = r;
-    const double u = core_.compute(omega_, e_.dot(Pb_));
-    if (!std::isfinite(u)) {
-      status_ = StepStatus::invalid_output;
-      return u_;
-    }
-    u_ = u;
-    ref_.advance(r + core_.uc() + core_.hedge());
-    core_.advance();
-    status_ = StepStatus::ok;
-    return u_;
+    return core_.plain() ? step_as<true>(x, r) : step_as<false>(x, r);
   }
 
   //! Back to the initial state given at construction.
@@ -151,6 +130,49 @@ class StateFeedbackTMRAC
   template <int>
   friend class StateFeedbackTMRAC;
   friend class AdaptationAccessors<StateFeedbackTMRAC<N>, M>;
+
+  template <bool Plain, class Derived>
+  double step_as(const Eigen::MatrixBase<Derived>& x, double r) noexcept {
+    constexpr bool sized = N != Eigen::Dynamic && Derived::SizeAtCompileTime == N;
+    if ((!sized && x.size() != n_) || !std::isfinite(r) || !x.allFinite()) {
+      status_ = StepStatus::invalid_input;
+      return u_;
+    }
+    if constexpr (N == Eigen::Dynamic) {
+      xr_ = ref_.state();
+      e_ = x - xr_;
+      omega_.head(n_) = x;
+      omega_(n_) = r;
+      return finish<Plain>(omega_, e_.dot(Pb_), r);
+    } else {
+      // In locals, so the compiler need not reload what a store to a member
+      // might have changed (x may alias anything), then recorded.
+      const State xv = x;
+      const State e = xv - ref_.state();
+      Regressor omega;
+      omega.template head<N>() = xv;
+      omega(N) = r;
+      xr_ = ref_.state();
+      e_ = e;
+      omega_ = omega;
+      return finish<Plain>(omega, e.dot(Pb_), r);
+    }
+  }
+
+  //! The rest of step_as() from the regressor and S.
+  template <bool Plain>
+  double finish(const Regressor& omega, double S, double r) noexcept {
+    const double u = core_.template compute_as<Plain>(omega, S);
+    if (!std::isfinite(u)) {
+      status_ = StepStatus::invalid_output;
+      return u_;
+    }
+    u_ = u;
+    ref_.advance(core_.template reference_input<Plain>(r));
+    core_.template advance_as<Plain>();
+    status_ = StepStatus::ok;
+    return u_;
+  }
 
   static Eigen::Index checked_order(const ReferenceModel& reference) {
     check::order<N>(reference.order(), "A_r");
