@@ -6,12 +6,15 @@ import tmrac
 from tmrac.examples import example1, example2
 
 
-def test_progress_callback_counts_up_to_the_total_and_changes_nothing():
+def test_progress_callback_counts_up_to_the_total_and_changes_nothing(monkeypatch):
+    # Reports every 1 ms instead of 0.2 s, so that the run (1e7 steps, >= 0.05 s on any
+    # machine this runs on) reports while running however fast the loop is.
+    monkeypatch.setattr(tmrac.simulation, "_PROGRESS_INTERVAL_S", 1e-3)
     ref = tmrac.ReferenceModel([[-5.0]], [2.0])
     plant = tmrac.LinearPlant([[1.0]], [0.5])
     mk = lambda: tmrac.StateFeedbackTMRAC(ref, dt=1e-4, tube=(-1, 1), gamma_i=9.0, Q=5.0)
     calls = []
-    kw = dict(r=3.0, t_final=1000.0, signals=["u"], record_every=1000)  # 1e7 steps, ~0.5 s
+    kw = dict(r=3.0, t_final=1000.0, signals=["u"], record_every=1000)  # 1e7 steps
     res = tmrac.simulate(plant, mk(), progress=lambda done, total: calls.append((done, total)),
                          **kw)
     quiet = tmrac.simulate(plant, mk(), **kw)
@@ -20,7 +23,8 @@ def test_progress_callback_counts_up_to_the_total_and_changes_nothing():
     assert totals == {10_000_000}
     done = [d for d, _ in calls]
     assert done[-1] == 10_000_000 and done == sorted(done)
-    assert len(calls) >= 2  # at least one report while running (the run takes > 0.2 s)
+    assert len(calls) >= 2  # at least one report while running
+    assert 0 <= done[0] < 10_000_000
 
 
 def test_result_plot_and_plot_compare_draw_the_runs():

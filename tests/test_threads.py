@@ -192,7 +192,7 @@ def test_simulate_releases_the_gil():
 
     def work():
         span["start"] = time.perf_counter()
-        tmrac.simulate(job["plant"], ctrl, r=1.0, t_final=3000.0, record_every=1000)
+        tmrac.simulate(job["plant"], ctrl, r=1.0, t_final=20000.0, record_every=1000)  # ~0.4 s
         span["end"] = time.perf_counter()
 
     worker = threading.Thread(target=work)

@@ -155,6 +155,9 @@ class OutputFeedbackResult:
         return out
 
 
+_PROGRESS_INTERVAL_S = 0.2  # seconds between progress reports
+
+
 def _run(call, progress, n_steps):
     """call(progress_counter); with a progress callback, in a worker thread while this one
     reports (the C++ loop releases the GIL)."""
@@ -169,7 +172,7 @@ def _run(call, progress, n_steps):
         job = pool.submit(call, counter)
         while True:
             try:
-                out = job.result(timeout=0.2)
+                out = job.result(timeout=_PROGRESS_INTERVAL_S)
                 break
             except concurrent.futures.TimeoutError:
                 progress(counter.steps, n_steps)
