@@ -88,3 +88,36 @@ TEST_CASE("fixed vs dynamic: Example 1, StateFeedbackTMRAC<1> + LinearPlant<1>")
 TEST_CASE("fixed vs dynamic: 3-state plant, full SPD gamma_i, StateFeedbackTMRAC<3>") {
   compare<3>(tt::three_state(), 1.0);
 }
+
+namespace {
+
+//! step(x, r) with x one of the controller's own recorded signals must read x as it
+//! was at the call, as a copy of it would be read.
+template <int N>
+void aliased_input(const tt::Case& c) {
+  const tmrac::ReferenceModel ref(c.A_r, c.b_r);
+  tt::Case moved = c;
+  moved.p.xr0 = Eigen::VectorXd::LinSpaced(c.A_r.rows(), 0.5, 1.5);
+  tmrac::StateFeedbackTMRAC<N> own(ref, moved.p), copied(own);
+  using State = typename tmrac::StateFeedbackTMRAC<N>::State;
+  for (int k = 0; k < 50; ++k) {
+    const double r = tt::reference(k * c.p.dt, 1.0);
+    const bool use_xr = k % 2 == 0;
+    const State x = use_xr ? copied.xr() : copied.e();
+    const double u1 = own.step(use_xr ? own.xr() : own.e(), r);
+    const double u2 = copied.step(x, r);
+    REQUIRE(tt::bitwise_equal(u1, u2));
+    REQUIRE(tt::bitwise_equal(own.e(), copied.e()));
+    REQUIRE(tt::bitwise_equal(own.omega(), copied.omega()));
+    REQUIRE(tt::bitwise_equal(own.xr_state(), copied.xr_state()));
+  }
+}
+
+}  // namespace
+
+TEST_CASE("fixed vs dynamic: an input aliasing the controller's own signals is read first") {
+  aliased_input<1>(tt::example1());
+  aliased_input<Eigen::Dynamic>(tt::example1());
+  aliased_input<3>(tt::three_state());
+  aliased_input<Eigen::Dynamic>(tt::three_state());
+}

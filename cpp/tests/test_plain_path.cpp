@@ -2,7 +2,9 @@
 // parametrization 1, no actuator limit) runs compute_as<true>/advance_as<true>,
 // which skip the tests for every other option. They must compute what the
 // general path computes, bit for bit, and must be chosen only for that
-// configuration.
+// configuration. (Bit for bit as built here, without floating-point contraction:
+// with -mfma the compiler may fuse the two instantiations' products differently,
+// and they then agree to rounding only.)
 #include <doctest/doctest.h>
 
 #include <limits>
@@ -49,8 +51,7 @@ void compare_paths(Eigen::Index m, int sign) {
     REQUIRE(tt::bitwise_equal(plain.hedge(), general.hedge()));
     REQUIRE(tt::bitwise_equal(plain.eta(), general.eta()));
     REQUIRE(tt::bitwise_equal(plain.theta(), general.theta()));
-    REQUIRE(tt::bitwise_equal(plain.template reference_input<true>(0.25),
-                              general.template reference_input<false>(0.25)));
+    REQUIRE(tt::bitwise_equal(plain.reference_input(0.25), general.reference_input(0.25)));
     plain.template advance_as<true>();
     general.template advance_as<false>();
     REQUIRE(tt::bitwise_equal(plain.law().theta_i(), general.law().theta_i()));
@@ -79,6 +80,37 @@ void compare_controllers(const tt::Case& plain_case) {
     REQUIRE(tt::bitwise_equal(plain.theta(), general.theta()));
     REQUIRE(tt::bitwise_equal(plain.uc(), general.uc()));
     REQUIRE(tt::bitwise_equal(plain.xr_state(), general.xr_state()));
+    p1.advance(u1);
+    p2.advance(u2);
+  }
+}
+
+template <int N, int NR>
+void compare_output_feedback() {
+  using Eigen::VectorXd;
+  const double h = 1e-3;
+  const auto ref = tmrac::realize(VectorXd::Constant(1, 1.0), (VectorXd(2) << 1.0, 1.0).finished());
+  const auto pl = tmrac::realize((VectorXd(2) << 1.0, 3.0).finished(),
+                                 (VectorXd(3) << 1.0, 3.0, -10.0).finished());
+  tmrac::OutputFeedbackParameters p;
+  p.dt = h;
+  p.gamma_i = 5.0 * Eigen::MatrixXd::Identity(4, 4);
+  p.gamma_p = 0.5 * Eigen::MatrixXd::Identity(4, 4);
+  p.lambda = (VectorXd(2) << 1.0, 2.0).finished();
+  tmrac::OutputFeedbackParameters q = p;
+  q.u_max = 1e300;
+  q.hedge = false;
+  const tmrac::ReferenceModel model(ref.A, ref.b, ref.c);
+  tmrac::OutputFeedbackTMRAC<N, NR> plain(model, 2, p), general(model, 2, q);
+  tmrac::LinearPlant<> p1(pl.A, pl.b, h, VectorXd(), pl.c), p2(p1);
+  for (int k = 0; k < 5000; ++k) {
+    const double r = tt::reference(k * h, 1.0);
+    const double u1 = plain.step(p1.output(), r), u2 = general.step(p2.output(), r);
+    REQUIRE(plain.status() == tmrac::StepStatus::ok);
+    REQUIRE(tt::bitwise_equal(u1, u2));
+    REQUIRE(tt::bitwise_equal(plain.omega(), general.omega()));
+    REQUIRE(tt::bitwise_equal(plain.theta_i_state(), general.theta_i_state()));
+    REQUIRE(tt::bitwise_equal(plain.theta_c_state(), general.theta_c_state()));
     p1.advance(u1);
     p2.advance(u2);
   }
@@ -129,4 +161,27 @@ TEST_CASE("plain path: state-feedback controllers equal the general path bit for
   c.p.gamma_p = 0.1 * Eigen::MatrixXd::Identity(4, 4);
   compare_controllers<3>(c);
   compare_controllers<Eigen::Dynamic>(c);
+}
+
+TEST_CASE("plain path: output-feedback controllers equal the general path bit for bit") {
+  compare_output_feedback<Eigen::Dynamic, Eigen::Dynamic>();
+  compare_output_feedback<2, 1>();
+}
+
+TEST_CASE("plain path: signed zeros of the reference state as on the general path") {
+  // r = -0 and u_c = -0 (v = +0): r + u_c is -0 and the hedge's + 0.0 makes it +0.
+  tt::Case c = tt::example1();
+  c.p.xr0 = Eigen::VectorXd::Constant(1, -0.0);
+  tt::Case g = c;
+  g.p.u_max = 1e300;
+  g.p.hedge = false;
+  const tmrac::ReferenceModel ref(c.A_r, c.b_r);
+  tmrac::StateFeedbackTMRAC<1> plain(ref, c.p), general(ref, g.p);
+  const Eigen::Matrix<double, 1, 1> x = Eigen::Matrix<double, 1, 1>::Zero();
+  for (int k = 0; k < 3; ++k) {
+    REQUIRE(tt::bitwise_equal(plain.step(x, -0.0), general.step(x, -0.0)));
+    REQUIRE(tt::bitwise_equal(plain.xr_state(), general.xr_state()));
+    REQUIRE(tt::bitwise_equal(plain.xr(), general.xr()));
+    REQUIRE(tt::bitwise_equal(plain.e(), general.e()));
+  }
 }

@@ -53,6 +53,7 @@ class StateFeedbackTMRAC
     }
     e_ = State::Zero(n_);
     xr_ = State::Zero(n_);
+    x_in_ = State::Zero(n_);
     omega_ = Regressor::Zero(n_ + 1);
     reset();
   }
@@ -63,7 +64,7 @@ class StateFeedbackTMRAC
   explicit StateFeedbackTMRAC(const StateFeedbackTMRAC<N2>& o)
       : n_(o.n_), reference_(o.reference_), ref_((check::order<N>(o.n_, "order"), o.ref_)),
         core_(o.core_), dt_(o.dt_), P_(o.P_), Pb_(o.Pb_), xr0_(o.xr0_), status_(o.status_),
-        e_(o.e_), xr_(o.xr_), omega_(o.omega_), u_(o.u_) {}
+        e_(o.e_), xr_(o.xr_), x_in_(o.x_in_), omega_(o.omega_), u_(o.u_) {}
 
   //! One controller step at t_k: reads x_k and r_k, returns u_k (held until
   //! the next step) and advances the reference model, theta_I and theta_c.
@@ -138,15 +139,17 @@ class StateFeedbackTMRAC
       status_ = StepStatus::invalid_input;
       return u_;
     }
+    // x is read once, before any member changes: x may be one of them (ctrl.xr()).
     if constexpr (N == Eigen::Dynamic) {
+      x_in_ = x;
       xr_ = ref_.state();
-      e_ = x - xr_;
-      omega_.head(n_) = x;
+      e_ = x_in_ - xr_;
+      omega_.head(n_) = x_in_;
       omega_(n_) = r;
       return finish<Plain>(omega_, e_.dot(Pb_), r);
     } else {
-      // In locals, so the compiler need not reload what a store to a member
-      // might have changed (x may alias anything), then recorded.
+      // In locals, which also spares the compiler reloading what a store to a
+      // member might have changed; then recorded.
       const State xv = x;
       const State e = xv - ref_.state();
       Regressor omega;
@@ -168,7 +171,7 @@ class StateFeedbackTMRAC
       return u_;
     }
     u_ = u;
-    ref_.advance(core_.template reference_input<Plain>(r));
+    ref_.advance(core_.reference_input(r));
     core_.template advance_as<Plain>();
     status_ = StepStatus::ok;
     return u_;
@@ -190,6 +193,7 @@ class StateFeedbackTMRAC
 
   StepStatus status_ = StepStatus::ok;
   State e_, xr_;
+  State x_in_;  // dynamic size: the input, copied before the step changes anything
   Regressor omega_;
   double u_ = 0.0;
 };

@@ -137,11 +137,10 @@ class TubeAdaptation {
     if (Plain || (tube_ && !second_)) gain_.advance(Plain ? S_ : Sdz_, uc_);
   }
 
-  //! The reference model's input for reference r: r + u_c (+ hedge).
-  template <bool Plain = false>
-  double reference_input(double r) const noexcept {
-    return Plain ? r + uc_ : r + uc_ + hedge_;
-  }
+  //! The reference model's input for reference r: r + u_c + hedge. The hedge (0 unless
+  //! hedging) is added in every configuration: dropping a + 0.0 would turn a -0 input
+  //! into a -0 reference state.
+  double reference_input(double r) const noexcept { return r + uc_ + hedge_; }
 
   //! Added to the reference model's input by the controllers (0 unless hedging).
   double hedge() const noexcept { return hedge_; }
