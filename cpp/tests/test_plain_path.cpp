@@ -87,22 +87,17 @@ void compare_controllers(const tt::Case& plain_case) {
 
 template <int N, int NR>
 void compare_output_feedback() {
-  using Eigen::VectorXd;
-  const double h = 1e-3;
-  const auto ref = tmrac::realize(VectorXd::Constant(1, 1.0), (VectorXd(2) << 1.0, 1.0).finished());
-  const auto pl = tmrac::realize((VectorXd(2) << 1.0, 3.0).finished(),
-                                 (VectorXd(3) << 1.0, 3.0, -10.0).finished());
-  tmrac::OutputFeedbackParameters p;
-  p.dt = h;
-  p.gamma_i = 5.0 * Eigen::MatrixXd::Identity(4, 4);
-  p.gamma_p = 0.5 * Eigen::MatrixXd::Identity(4, 4);
-  p.lambda = (VectorXd(2) << 1.0, 2.0).finished();
+  const tt::OutputFeedbackCase c = tt::output_feedback2();
+  const auto& ref = c.reference;
+  const auto& pl = c.plant;
+  const double h = c.p.dt;
+  const tmrac::OutputFeedbackParameters& p = c.p;
   tmrac::OutputFeedbackParameters q = p;
   q.u_max = 1e300;
   q.hedge = false;
   const tmrac::ReferenceModel model(ref.A, ref.b, ref.c);
   tmrac::OutputFeedbackTMRAC<N, NR> plain(model, 2, p), general(model, 2, q);
-  tmrac::LinearPlant<> p1(pl.A, pl.b, h, VectorXd(), pl.c), p2(p1);
+  tmrac::LinearPlant<> p1(pl.A, pl.b, h, Eigen::VectorXd(), pl.c), p2(p1);
   for (int k = 0; k < 5000; ++k) {
     const double r = tt::reference(k * h, 1.0);
     const double u1 = plain.step(p1.output(), r), u2 = general.step(p2.output(), r);

@@ -8,7 +8,7 @@
 #include <fstream>
 #include <string>
 
-#include "tmrac/tmrac.hpp"
+#include "test_support.hpp"
 
 namespace {
 
@@ -73,18 +73,12 @@ TEST_CASE("soak: state feedback, 1e8 steps, finite and bounded, no memory growth
 }
 
 TEST_CASE("soak: output feedback, 1e8 steps, finite and bounded, no memory growth") {
-  using Eigen::VectorXd;
-  const double h = 1e-3;
-  const auto ref = tmrac::realize(VectorXd::Constant(1, 1.0), (VectorXd(2) << 1.0, 1.0).finished());
-  const auto pl = tmrac::realize((VectorXd(2) << 1.0, 3.0).finished(),
-                                 (VectorXd(3) << 1.0, 3.0, -10.0).finished());
-  tmrac::OutputFeedbackParameters p;
-  p.dt = h;
-  p.gamma_i = 5.0 * Eigen::MatrixXd::Identity(4, 4);
-  p.gamma_p = 0.5 * Eigen::MatrixXd::Identity(4, 4);
-  p.lambda = (VectorXd(2) << 1.0, 2.0).finished();
-  tmrac::OutputFeedbackTMRAC<> ctrl(tmrac::ReferenceModel(ref.A, ref.b, ref.c), 2, p);
-  tmrac::LinearPlant<> plant(pl.A, pl.b, h, VectorXd(), pl.c);
+  const tt::OutputFeedbackCase c = tt::output_feedback2();
+  const auto& ref = c.reference;
+  const auto& pl = c.plant;
+  const double h = c.p.dt;
+  tmrac::OutputFeedbackTMRAC<> ctrl(tmrac::ReferenceModel(ref.A, ref.b, ref.c), 2, c.p);
+  tmrac::LinearPlant<> plant(pl.A, pl.b, h, Eigen::VectorXd(), pl.c);
   const long steps = soak_steps();
   const long rss0 = rss_kib();
   double worst_e = 0.0, worst_u = 0.0;

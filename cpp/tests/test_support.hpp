@@ -66,6 +66,25 @@ inline Case three_state() {
   return c;
 }
 
+//! Output feedback, order 2: W_r = 1/(s + 1), plant (s + 3)/(s^2 + 3s - 10) (unstable),
+//! lambda = s + 2, diagonal gains.
+struct OutputFeedbackCase {
+  tmrac::StateSpace reference, plant;
+  tmrac::OutputFeedbackParameters p;
+};
+
+inline OutputFeedbackCase output_feedback2() {
+  OutputFeedbackCase c;
+  c.reference = tmrac::realize(VectorXd::Constant(1, 1.0), (VectorXd(2) << 1.0, 1.0).finished());
+  c.plant = tmrac::realize((VectorXd(2) << 1.0, 3.0).finished(),
+                           (VectorXd(3) << 1.0, 3.0, -10.0).finished());
+  c.p.dt = 1e-3;
+  c.p.gamma_i = 5.0 * MatrixXd::Identity(4, 4);
+  c.p.gamma_p = 0.5 * MatrixXd::Identity(4, 4);
+  c.p.lambda = (VectorXd(2) << 1.0, 2.0).finished();
+  return c;
+}
+
 constexpr double pi = 3.14159265358979323846;
 
 //! A bounded, exciting reference: square wave plus sines.
