@@ -57,8 +57,7 @@ class TubeAdaptation {
         dead_zone_(p.robust.dead_zone),
         u_max_(p.u_max),
         hedge_on_(p.hedge && std::isfinite(p.u_max)),
-        plain_(law_.plain() && p.tube && p.parametrization == 1 && !(p.robust.dead_zone > 0.0) &&
-               std::isinf(p.u_max)) {
+        plain_(law_.plain() && tube_ && !second_ && !(dead_zone_ > 0.0) && std::isinf(u_max_)) {
     if (p.tube) check::band(p.band.lower, p.band.upper, "tube");
     if (p.parametrization != 1 && p.parametrization != 2) {
       throw InvalidParameter("parametrization", "must be 1 or 2, got " +
@@ -213,6 +212,7 @@ class TubeAdaptation {
   bool hedge_on_ = false;
   bool plain_ = false;
   Regressor eta_, theta_;
+  // Sdz_: dz(S), kept for advance_as<false> only (the plain path has no dead zone).
   double S_ = 0.0, Sdz_ = 0.0, v_ = 0.0, theta_c_ = 0.0, ua_ = 0.0, uc_ = 0.0;
   double u_cmd_ = 0.0, hedge_ = 0.0;
 };
