@@ -6,6 +6,8 @@ The build needs nothing but the installed packages: no intersphinx inventories, 
 
 import os
 
+from sphinx.util import logging
+
 import tmrac
 
 project = "tmrac"
@@ -88,5 +90,17 @@ def _strip_pybind11_annotations(app, what, name, obj, options, signature, return
     return f"({', '.join(params)})", None
 
 
+# The reference covers the public API: a name added to tmrac.__all__ without a page is a warning.
+def _check_public_api(app, env):
+    py = env.get_domain("py")
+    documented = set(py.objects) | set(py.modules)
+    for name in sorted(set(tmrac.__all__) - {"__version__"}):
+        if f"tmrac.{name}" not in documented:
+            logging.getLogger(__name__).warning(
+                "tmrac.%s is in tmrac.__all__ but not in the API reference", name
+            )
+
+
 def setup(app):
     app.connect("autodoc-process-signature", _strip_pybind11_annotations)
+    app.connect("env-check-consistency", _check_public_api)
