@@ -90,6 +90,20 @@ def _strip_pybind11_annotations(app, what, name, obj, options, signature, return
     return f"({', '.join(params)})", None
 
 
+# A docstring in tmrac.examples (or any submodule) may name a top-level class or function
+# briefly, :meth:`SimulationResult.summary`, as the package's own code does; the pages document
+# those as tmrac.X, so try that before calling the reference broken.
+def _resolve_top_level(app, env, node, contnode):
+    target = node.get("reftarget", "")
+    if node.get("refdomain") != "py" or target.startswith("tmrac."):
+        return None
+    if target.split(".")[0] not in tmrac.__all__:
+        return None
+    return env.get_domain("py").resolve_xref(
+        env, node["refdoc"], app.builder, node["reftype"], f"tmrac.{target}", node, contnode
+    )
+
+
 # The reference covers the public API: a name added to tmrac.__all__ without a page is a warning.
 def _check_public_api(app, env):
     py = env.get_domain("py")
@@ -104,3 +118,4 @@ def _check_public_api(app, env):
 def setup(app):
     app.connect("autodoc-process-signature", _strip_pybind11_annotations)
     app.connect("env-check-consistency", _check_public_api)
+    app.connect("missing-reference", _resolve_top_level)
