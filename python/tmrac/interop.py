@@ -1,6 +1,8 @@
 """Bridge to python-control: its models in, tmrac controllers out as discrete-time I/O systems.
 
-python-control is optional; this module imports it only when used.
+python-control is optional; this module imports it only when used. The inbound half
+(``is_control_model``, ``siso_state_space``) lives in :mod:`tmrac._from_control`, which the
+models use without importing the controllers; it is re-exported here.
 """
 
 from __future__ import annotations
@@ -10,48 +12,10 @@ import copy
 import numpy as np
 
 from ._core import InvalidParameterError, zoh
+from ._from_control import is_control_model, siso_state_space
 from .controllers import OutputFeedbackTMRAC, StateFeedbackTMRAC
 
-
-def _is_control(obj, kind):
-    mod = type(obj).__module__ or ""
-    return mod.split(".")[0] == "control" and type(obj).__name__ == kind
-
-
-def is_control_model(obj) -> bool:
-    """Whether obj is a python-control ``StateSpace`` or ``TransferFunction``."""
-    return _is_control(obj, "StateSpace") or _is_control(obj, "TransferFunction")
-
-
-def siso_state_space(sys, name, need_output=True):
-    """(A, b, c) of a continuous-time, strictly proper SISO python-control model.
-
-    With ``need_output=False`` (state feedback: only A and b matter) any output count is
-    accepted and c is None unless there is exactly one output.
-    """
-    if not is_control_model(sys):
-        raise InvalidParameterError(f"{name}: expected a control.StateSpace or "
-                                    f"control.TransferFunction, got {type(sys).__name__}")
-    if not need_output and _is_control(sys, "StateSpace") and sys.ninputs == 1:
-        if sys.dt not in (0, None):
-            raise InvalidParameterError(f"{name}: must be continuous-time (dt = 0), has dt = {sys.dt}")
-        A, B, C = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C))
-        return A, B[:, 0], (C[0, :] if C.shape[0] == 1 and not np.any(sys.D) else None)
-    if sys.ninputs != 1 or sys.noutputs != 1:
-        raise InvalidParameterError(f"{name}: must be SISO, has {sys.ninputs} inputs and "
-                                    f"{sys.noutputs} outputs")
-    if sys.dt not in (0, None):
-        raise InvalidParameterError(f"{name}: must be continuous-time (dt = 0), has dt = {sys.dt}")
-    if _is_control(sys, "TransferFunction"):
-        from ._core import realize
-
-        num = np.atleast_1d(np.asarray(sys.num[0][0], dtype=float))
-        den = np.atleast_1d(np.asarray(sys.den[0][0], dtype=float))
-        return realize(num, den)
-    A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
-    if np.any(D != 0):
-        raise InvalidParameterError(f"{name}: must be strictly proper (D = 0), has D = {D.ravel()}")
-    return A, B[:, 0], C[0, :]
+__all__ = ["is_control_model", "plant_to_control", "siso_state_space", "to_control"]
 
 
 def to_control(ctrl, name="tmrac"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _arrays, _core
+from ._from_control import is_control_model, siso_state_space
 
 
 def _tf(num, den):
@@ -17,10 +18,8 @@ def coerce_reference(obj, name="reference", need_output=True):
     """A ReferenceModel, or one made from a python-control StateSpace/TransferFunction."""
     if isinstance(obj, ReferenceModel):
         return obj
-    from . import interop
-
-    if interop.is_control_model(obj):
-        return ReferenceModel(*interop.siso_state_space(obj, name, need_output))
+    if is_control_model(obj):
+        return ReferenceModel(*siso_state_space(obj, name, need_output))
     raise _core.InvalidParameterError(
         f"{name}: expected a tmrac.ReferenceModel or a control.StateSpace/TransferFunction, "
         f"got {type(obj).__name__}")
@@ -30,10 +29,8 @@ def coerce_plant(obj, name="plant", need_output=True):
     """A LinearPlant, or one made from a python-control StateSpace/TransferFunction (x0 = 0)."""
     if isinstance(obj, LinearPlant):
         return obj
-    from . import interop
-
-    if interop.is_control_model(obj):
-        A, b, c = interop.siso_state_space(obj, name, need_output)
+    if is_control_model(obj):
+        A, b, c = siso_state_space(obj, name, need_output)
         return LinearPlant(A, b, c=c)
     raise _core.InvalidParameterError(
         f"{name}: expected a tmrac.LinearPlant or a control.StateSpace/TransferFunction, "
@@ -78,9 +75,7 @@ class ReferenceModel:
     @classmethod
     def from_control(cls, sys):
         """From a continuous-time SISO ``control.StateSpace`` or ``control.TransferFunction``."""
-        from . import interop
-
-        return cls(*interop.siso_state_space(sys, "sys"))
+        return cls(*siso_state_space(sys, "sys"))
 
     def transfer_function(self):
         """``(num, den)`` of :math:`c_r^T (sI - A_r)^{-1} b_r`, den monic."""
@@ -168,7 +163,7 @@ class LinearPlant:
 
     @classmethod
     def from_transfer_function(cls, num, den, x0=None, unmodelled=None):
-        """Plant :math:`y = num(s)/den(s)\,(u + d)`, strictly proper, realised in controllable
+        r"""Plant :math:`y = num(s)/den(s)\,(u + d)`, strictly proper, realised in controllable
         canonical form (state ``x0``, default zero).
 
         ``unmodelled=(num_d, den_d)`` adds multiplicative unmodelled dynamics (31):
@@ -184,9 +179,7 @@ class LinearPlant:
     def from_control(cls, sys, x0=None):
         """From a continuous-time SISO ``control.StateSpace`` (its A, B, C; D must be 0) or
         ``control.TransferFunction`` (realised as :meth:`from_transfer_function` does)."""
-        from . import interop
-
-        A, b, c = interop.siso_state_space(sys, "sys")
+        A, b, c = siso_state_space(sys, "sys")
         return cls(A, b, x0=x0, c=c)
 
     def transfer_function(self):
