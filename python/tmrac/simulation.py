@@ -2,20 +2,158 @@
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _arrays, _core, interop
+from . import _arrays, _core
 from ._core import InvalidParameterError
+from ._from_control import is_transfer_function
 from .controllers import OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant, coerce_plant
 
 
-@dataclass(frozen=True)
-class SimulationResult:
+class _Once:
+    """A value computed on first call, then kept: one computation whatever the threads (its
+    own lock; ``functools.cached_property`` has none since Python 3.12)."""
+
+    __slots__ = ("_fn", "_value", "_lock")
+
+    def __init__(self, fn):
+        self._fn, self._value, self._lock = fn, None, threading.Lock()
+
+    def __call__(self):
+        if self._fn is not None:
+            with self._lock:
+                if self._fn is not None:
+                    self._value, self._fn = _read_only(self._fn()), None
+        return self._value
+
+    def __repr__(self):  # as vars(result) shows a field not read yet
+        return "<computed on first read>" if self._fn is not None else repr(self._value)
+
+
+def _read_only(value):
+    if isinstance(value, np.ndarray):
+        value.flags.writeable = False
+    return value
+
+
+class _Pending:
+    """A result field that simulate may store as a :class:`_Once` (a signal it derives from
+    the loop's record, or a constant it did not need): computed on first read and stored.
+
+    A data descriptor, so the field stays in the instance ``__dict__`` under its own name
+    (``vars(result)`` lists every field, read or not) and still goes through here."""
+
+    def __init__(self, name):
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        try:
+            value = obj.__dict__[self.name]
+        except KeyError:
+            raise AttributeError(self.name) from None
+        if type(value) is _Once:
+            value = obj.__dict__[self.name] = value()
+        return value
+
+    def __set__(self, obj, value):
+        # Only the dataclass __init__ gets here: the frozen __setattr__ refuses the rest.
+        obj.__dict__[self.name] = value
+
+
+def _pending_fields(*names):
+    """Class decorator (above ``@dataclass``): the named fields may be stored pending."""
+
+    def install(cls):
+        for name in names:
+            setattr(cls, name, _Pending(name))
+        cls._PENDING = frozenset(names)
+        return cls
+
+    return install
+
+
+class _Result:
+    """What the two result types share: a frozen record of one run, built by :func:`simulate`."""
+
+    _PENDING = frozenset()  # the fields that may be stored pending (_pending_fields)
+
+    @classmethod
+    def _of_run(cls, common, signals):
+        """cls(**common, **signals) without the frozen dataclass's per-field __setattr__ (its
+        fields and defaults are the same; simulate calls this once per run). A value may be
+        a :class:`_Once` for a field declared pending."""
+        res = cls.__new__(cls)
+        res.__dict__.update(common, **signals, meta={})
+        for name, value in res.__dict__.items():
+            if type(value) is _Once and name not in cls._PENDING:
+                raise TypeError(f"{cls.__name__}.{name} cannot be computed on first read")
+        for value in common.values():  # the record of a run: read-only (C++ marks its own)
+            _read_only(value)
+        return res
+
+    def __getstate__(self):
+        # Pending values hold closures over the run: pickle and copy the computed fields.
+        return {name: getattr(self, name) for name in self.__dict__}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        for value in state.values():  # a copy is as read-only as the record it copies
+            _read_only(value)
+
+    @property
+    def n_steps(self) -> int:
+        """Rows recorded."""
+        return self.r.shape[0]
+
+    def __repr__(self):
+        kind = "tube" if self.tube else "classical"
+        return (f"{type(self).__name__}({self.n_steps} rows, dt={self.dt}, {kind}, "
+                f"record_every={self.record_every})")
+
+    def effort(self, t_end=None) -> float:
+        """:math:`\\int_0^{t_{end}} u^2 dt` with u held on each step (the sum is exact).
+
+        Needs every step: raises for a run recorded with ``record_every > 1``.
+        """
+        if self.record_every != 1:
+            raise InvalidParameterError(
+                "record_every: effort needs every step; this run kept every "
+                f"{self.record_every}th only")
+        k = self.n_steps if t_end is None else int(round(t_end / self.dt))
+        return float(np.sum(self.u[:k] ** 2) * self.dt)
+
+    def summary(self) -> dict:
+        """Peak |u|, ∫u² over the first second and the whole run, final |e|.
+
+        The two efforts need every step: a run with ``record_every > 1`` gives only
+        ``peak_abs_u`` (over the recorded steps) and ``final_abs_e``.
+        """
+        out = {"peak_abs_u": float(np.max(np.abs(self.u)))}
+        if self.record_every == 1:
+            out["effort_1s"] = self.effort(min(1.0, self.t[-1] + self.dt))
+            out["effort_total"] = self.effort()
+        out["final_abs_e"] = self._final_abs_e()
+        return out
+
+    def _final_abs_e(self) -> float:
+        raise NotImplementedError
+
+    def plot(self, classical=None, **kwargs):
+        """:func:`tmrac.plot.tube_comparison` of this run (and a classical one to compare)."""
+        from . import plot
+
+        return plot.tube_comparison(self, classical, **kwargs)
+
+
+@_pending_fields("t", "d", "e", "omega", "xr_lower", "xr_upper", "uc_lower", "uc_upper")
+@dataclass(frozen=True, repr=False)
+class SimulationResult(_Result):
     """One closed-loop run. Row ``k`` holds the values at ``t[k] = k*dt``, before step k's update.
 
     Attributes
@@ -57,50 +195,13 @@ class SimulationResult:
     record_every: int = 1
     meta: dict = field(default_factory=dict)
 
-    @property
-    def n_steps(self) -> int:
-        """Rows recorded."""
-        return self.r.shape[0]
-
-    def __repr__(self):
-        kind = "tube" if self.tube else "classical"
-        return (f"{type(self).__name__}({self.n_steps} rows, dt={self.dt}, {kind}, "
-                f"record_every={self.record_every})")
-
-    def effort(self, t_end=None) -> float:
-        """:math:`\\int_0^{t_{end}} u^2 dt` with u held on each step (the sum is exact).
-
-        Needs every step: raises for a run recorded with ``record_every > 1``.
-        """
-        if self.record_every != 1:
-            raise InvalidParameterError(
-                "record_every: effort needs every step; this run kept every "
-                f"{self.record_every}th only")
-        k = self.n_steps if t_end is None else int(round(t_end / self.dt))
-        return float(np.sum(self.u[:k] ** 2) * self.dt)
-
-    def summary(self) -> dict:
-        """Peak |u|, ∫u² over the first second and the whole run, final |e|.
-
-        The two efforts need every step: a run with ``record_every > 1`` gives only
-        ``peak_abs_u`` (over the recorded steps) and ``final_abs_e``.
-        """
-        out = {"peak_abs_u": float(np.max(np.abs(self.u)))}
-        if self.record_every == 1:
-            out["effort_1s"] = self.effort(min(1.0, self.t[-1] + self.dt))
-            out["effort_total"] = self.effort()
-        out["final_abs_e"] = float(np.linalg.norm(self.e[-1]))
-        return out
-
-    def plot(self, classical=None, **kwargs):
-        """:func:`tmrac.plot.tube_comparison` of this run (and a classical one to compare)."""
-        from . import plot
-
-        return plot.tube_comparison(self, classical, **kwargs)
+    def _final_abs_e(self) -> float:
+        return float(np.linalg.norm(self.e[-1]))
 
 
-@dataclass(frozen=True)
-class OutputFeedbackResult:
+@_pending_fields("t", "d", "uc_lower", "uc_upper")
+@dataclass(frozen=True, repr=False)
+class OutputFeedbackResult(_Result):
     """One output-feedback run. Row ``k`` holds the values at ``t[k] = k*dt``, before step k's update.
 
     Attributes
@@ -140,19 +241,8 @@ class OutputFeedbackResult:
     record_every: int = 1
     meta: dict = field(default_factory=dict)
 
-    n_steps = SimulationResult.n_steps
-    __repr__ = SimulationResult.__repr__
-    effort = SimulationResult.effort
-    plot = SimulationResult.plot
-
-    def summary(self) -> dict:
-        """As :meth:`SimulationResult.summary`."""
-        out = {"peak_abs_u": float(np.max(np.abs(self.u)))}
-        if self.record_every == 1:
-            out["effort_1s"] = self.effort(min(1.0, self.t[-1] + self.dt))
-            out["effort_total"] = self.effort()
-        out["final_abs_e"] = float(abs(self.e[-1]))
-        return out
+    def _final_abs_e(self) -> float:
+        return float(abs(self.e[-1]))
 
 
 _PROGRESS_INTERVAL_S = 0.2  # seconds between progress reports
@@ -181,7 +271,7 @@ def _run(call, progress, n_steps):
 
 
 def _reject_transfer_function(obj, name):
-    if interop.is_control_model(obj) and type(obj).__name__ == "TransferFunction":
+    if is_transfer_function(obj):
         raise InvalidParameterError(
             f"{name}: state feedback compares states, and a transfer function fixes no state "
             "coordinates; give a control.StateSpace or a tmrac model")
@@ -197,79 +287,16 @@ def _steps(t_final, dt):
     return n
 
 
-_SF_SIGNALS = ("x", "xr", "e", "xr_lower", "xr_upper", "omega", "theta", "u", "ua", "uc", "S",
-               "theta_c")
-_OF_SIGNALS = ("x", "omega", "theta", "y", "yr", "e", "yr_lower", "yr_upper", "u", "ua", "uc",
-               "theta_c")
+#: The signals each C++ loop can record, in result-field order. Once the binding exports its
+#: table (issue #12 part 4) this one assignment reads it from ``_core`` instead.
+_SF_SIGNALS, _OF_SIGNALS = (
+    ("x", "xr", "e", "xr_lower", "xr_upper", "omega", "theta", "u", "ua", "uc", "S", "theta_c"),
+    ("x", "omega", "theta", "y", "yr", "e", "yr_lower", "yr_upper", "u", "ua", "uc", "theta_c"),
+)
 
-
+#: State-feedback signals simulate derives from the loop's record on first read, bit for
+#: bit what the loop would have recorded (the loop need not record them).
 _SF_DERIVED = ("e", "omega", "xr_lower", "xr_upper")
-_COMMON_DERIVED = ("t", "d", "uc_lower", "uc_upper")
-
-
-_EVALUATING = threading.RLock()  # one evaluation per deferred value, whatever the threads
-
-
-class _Deferred:
-    """A value computed on first call, then kept."""
-
-    __slots__ = ("_fn", "_value")
-
-    def __init__(self, fn):
-        self._fn, self._value = fn, None
-
-    def __call__(self):
-        if self._fn is not None:
-            with _EVALUATING:
-                if self._fn is not None:
-                    self._value, self._fn = _read_only(self._fn()), None
-        return self._value
-
-
-def _read_only(value):
-    if isinstance(value, np.ndarray):
-        value.flags.writeable = False
-    return value
-
-
-class _DerivedSignal:
-    """A result field that may be stored as a :class:`_Deferred`: evaluated on first access
-    and replaced by its value. Set once, by ``__init__``, as the frozen dataclass's fields."""
-
-    def __set_name__(self, owner, name):
-        self.name = name
-
-    def __get__(self, obj, owner=None):
-        if obj is None:
-            return self
-        value = obj.__dict__[self.name]
-        if isinstance(value, _Deferred):
-            value = obj.__dict__[self.name] = value()
-        return value
-
-    def __set__(self, obj, value):
-        if self.name in obj.__dict__:
-            raise dataclasses.FrozenInstanceError(f"cannot assign to field '{self.name}'")
-        obj.__dict__[self.name] = value
-
-
-def _getstate(self):
-    # Deferred values hold closures: pickle and copy the evaluated fields.
-    return {k: getattr(self, k) for k in self.__dict__}
-
-
-def _setstate(self, state):
-    self.__dict__.update(state)
-
-
-for _cls, _names in ((SimulationResult, _SF_DERIVED + _COMMON_DERIVED),
-                     (OutputFeedbackResult, _COMMON_DERIVED)):
-    for _name in _names:
-        _descriptor = _DerivedSignal()
-        setattr(_cls, _name, _descriptor)
-        _descriptor.__set_name__(_cls, _name)
-    _cls.__getstate__, _cls.__setstate__ = _getstate, _setstate
-del _cls, _names, _name, _descriptor
 
 
 def _signal_list(signals, known):
@@ -363,7 +390,7 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     empty = np.zeros(0)
     # Constant signals the loop does not need are made for the result on first access.
     if _arrays.constant(d) == 0.0:
-        d_arr, d_rec = empty, _Deferred(lambda: _filled(rows, 0.0))
+        d_arr, d_rec = empty, _Once(lambda: _filled(rows, 0.0))
     else:
         d_arr = _arrays.signal("d", d, grid)
         d_rec = d_arr[::every]
@@ -385,8 +412,8 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         band = (empty, empty)
         lo_v, hi_v = ctrl.tube if ctrl.tube_enabled else (0.0, 0.0)
         edge = (lambda: np.full(n_steps, lo_v), lambda: np.full(n_steps, hi_v))
-        uc_rec = (_Deferred(lambda: _filled(rows, lo_v)), _Deferred(lambda: _filled(rows, hi_v)))
-    common = dict(t=_Deferred(lambda: grid.t[::every]), r=r_arr[::every], d=d_rec,
+        uc_rec = (_Once(lambda: _filled(rows, lo_v)), _Once(lambda: _filled(rows, hi_v)))
+    common = dict(t=_Once(lambda: grid.t[::every]), r=r_arr[::every], d=d_rec,
                   uc_lower=uc_rec[0], uc_upper=uc_rec[1], dt=ctrl.dt, tube=ctrl.tube_enabled,
                   record_every=every)
     if isinstance(ctrl, OutputFeedbackTMRAC):
@@ -402,7 +429,7 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
             ctrl, plant.A, plant.b, plant.c, plant.x0, r_arr, *band, d_arr,
             bool(allow_nonminimum_phase), every, max_abs, names, *modelled, p),
             progress, n_steps)
-        return _result(OutputFeedbackResult, common, {k: out.get(k) for k in _OF_SIGNALS})
+        return OutputFeedbackResult._of_run(common, {k: out.get(k) for k in _OF_SIGNALS})
     if allow_nonminimum_phase:
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
     wanted, recorded = _sf_recorded(signals)
@@ -411,14 +438,14 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         progress, n_steps)
     values = {k: out.get(k) if k in wanted else None for k in _SF_SIGNALS}
     if "e" in wanted:
-        values["e"] = _Deferred(
+        values["e"] = _Once(
             lambda: np.subtract(out["x"], out["xr"], out=_core._empty(out["x"].shape)))
     if "omega" in wanted:
-        values["omega"] = _Deferred(lambda: _regressor(out["x"], common["r"]))
-    edges = _Deferred(lambda: _core.reference_edges(ctrl, r_arr, edge[0](), edge[1](), every))
+        values["omega"] = _Once(lambda: _regressor(out["x"], common["r"]))
+    edges = _Once(lambda: _core.reference_edges(ctrl, r_arr, edge[0](), edge[1](), every))
     for j, k in enumerate(("xr_lower", "xr_upper")):
-        values[k] = _Deferred(lambda j=j: edges()[j]) if k in wanted else None
-    return _result(SimulationResult, common, {k: values.get(k) for k in _SF_SIGNALS})
+        values[k] = _Once(lambda j=j: edges()[j]) if k in wanted else None
+    return SimulationResult._of_run(common, {k: values.get(k) for k in _SF_SIGNALS})
 
 
 def _sf_recorded(signals):
@@ -446,16 +473,6 @@ def _regressor(x, r):
     out[:, :-1] = x
     out[:, -1] = r
     return out
-
-
-def _result(cls, common, signals):
-    """cls(**common, **signals) without the frozen dataclass's per-field __setattr__ (its
-    fields and defaults are the same; simulate calls this once per run)."""
-    res = cls.__new__(cls)
-    res.__dict__.update(common, **signals, meta={})
-    for value in common.values():  # the record of a run: read-only (C++ marks its own arrays)
-        _read_only(value)
-    return res
 
 
 @dataclass(frozen=True)
