@@ -11,7 +11,7 @@ from .controllers import BadSampleError, OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant, ReferenceModel
 from .simulation import BatchResult, OutputFeedbackResult, SimulationResult, simulate, simulate_many
 
-_LAZY = ("examples", "plot", "config", "cli")  # plot needs matplotlib: import on first use
+_LAZY = ("examples", "plot", "config", "cli", "sweeps")  # plot needs matplotlib: import on first use
 
 
 def __getattr__(name):

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import re
 import sys
 import time
 
@@ -281,52 +280,27 @@ def _cmd_compare(args):
     return 0
 
 
-def _sweep_values(values):
-    """The swept values as a float array (cases, ...), or None when they do not stack."""
-    try:
-        arr = np.array([np.nan * np.ones(2) if v is None else v for v in values], dtype=float)
-    except (TypeError, ValueError):
-        return None
-    return arr
-
-
 def _run_sweep(cfg, args, stem, plot):
-    from .simulation import simulate_many
+    from .sweeps import plot_sweep, run_sweep
 
     sw = cfg.sweep
-    ctrls = cfg.sweep_controllers()
-    total = len(ctrls)
-    t = cfg.time()
-    r, d = cfg.r.for_simulate(t), cfg.d.for_simulate(t)
-    parts = []
+    total = len(sw.values)
     start = time.perf_counter()
     _progress(args, f"{stem}: sweep of {sw.parameter} over {total} cases, {cfg.n_steps} steps "
                     f"each, {sw.chunk} per batch")
-    for lo in range(0, total, sw.chunk):
-        hi = min(lo + sw.chunk, total)
-        try:
-            parts.append(simulate_many(cfg.plant, ctrls[lo:hi], r=r, t_final=cfg.t_final, d=d,
-                                       n_threads=sw.n_threads, signals=sw.signals,
-                                       allow_nonminimum_phase=cfg.allow_nonminimum_phase,
-                                       max_abs=cfg.max_abs))
-        except InvalidParameterError as exc:
-            raise cfg.invalid(exc) from exc
-        except SimulationError as exc:
-            # simulate_many counts cases within its batch; report them in the whole sweep.
-            msg = re.sub(r"case (\d+)", lambda m: f"case {int(m.group(1)) + lo}", str(exc))
-            raise SimulationError(f"sweep of {sw.parameter}: {msg}") from exc
-        _progress(args, f"{stem}: {_bar(hi, total)} cases ({time.perf_counter() - start:.2f} s)")
-    metrics = {k: np.concatenate([getattr(p, k) for p in parts])
-               for k in ("effort", "peak_abs_u", "final_abs_e", "rms_e")}
-    signals = {k: np.concatenate([p.signals[k] for p in parts]) for k in parts[0].signals}
-    values = _sweep_values(sw.values)
+
+    def progress(done, cases):
+        _progress(args, f"{stem}: {_bar(done, cases)} cases ({time.perf_counter() - start:.2f} s)")
+
+    res = run_sweep(cfg, progress=progress)
+    metrics, values = res.metrics, res.value_array()
 
     print(f"{stem}: {_describe(cfg)}")
     print(f"sweep of controller.{sw.parameter} over {total} values")
     head = (f"{'case':<6}{sw.parameter:>20}{'∫u² total':>14}{'peak |u|':>12}{'final |e|':>12}"
             f"{'rms e':>12}")
     lines = [head, "-" * len(head)]
-    for i, v in enumerate(sw.values):
+    for i, v in enumerate(res.values):
         shown = "false" if v is None else (f"{v:g}" if isinstance(v, float) else str(v))
         lines.append(f"{i:<6}{shown[:19]:>20}{metrics['effort'][i]:>14.4f}"
                      f"{metrics['peak_abs_u'][i]:>12.4f}{metrics['final_abs_e'][i]:>12.2e}"
@@ -336,7 +310,7 @@ def _run_sweep(cfg, args, stem, plot):
 
     npz = os.path.join(args.outdir, f"{stem}_sweep.npz")
     extra = {} if values is None else {"values": values}
-    np.savez(npz, t=t, dt=cfg.dt, parameter=np.array(sw.parameter), **metrics, **signals,
+    np.savez(npz, t=res.t, dt=res.dt, parameter=np.array(sw.parameter), **metrics, **res.signals,
              **extra, config=_config_text(args.config))
     names, cols = ["case"], [np.arange(total, dtype=float)]
     if values is not None:
@@ -354,37 +328,10 @@ def _run_sweep(cfg, args, stem, plot):
     written = [npz, csv]
     if plot:
         _pyplot()
-        _save(_sweep_figure(stem, sw, t, signals, metrics, values), args.outdir,
+        _save(plot_sweep(res, title=f"{stem}: sweep of {sw.parameter}"), args.outdir,
               f"{stem}_sweep.png", written)
     _report(written)
     return 0
-
-
-def _sweep_figure(stem, sw, t, signals, metrics, values):
-    import matplotlib.pyplot as plt
-
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6))
-    if "u" in signals:
-        for i, u in enumerate(signals["u"]):
-            top.plot(t, np.abs(u), lw=1.0, label=f"case {i}")
-        top.set_xlabel("t [s]")
-        top.set_ylabel("$|u|$")
-        if len(signals["u"]) <= 10:
-            top.legend(loc="best", fontsize=7)
-    else:
-        top.text(0.5, 0.5, "u not recorded (sweep.signals)", ha="center", va="center",
-                 transform=top.transAxes)
-    scalar = values is not None and values.ndim == 1
-    x = values if scalar else np.arange(len(metrics["effort"]))
-    bottom.plot(x, metrics["effort"], "o-", label="∫u² dt")
-    bottom.plot(x, metrics["peak_abs_u"], "s--", label="peak |u|")
-    bottom.set_xlabel(sw.parameter if scalar else "case")
-    bottom.legend(loc="best", fontsize=8)
-    for ax in (top, bottom):
-        ax.grid(True, alpha=0.3)
-    fig.suptitle(f"{stem}: sweep of {sw.parameter}")
-    fig.tight_layout()
-    return fig
 
 
 # --- entry point --------------------------------------------------------------------------------
