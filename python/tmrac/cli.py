@@ -107,8 +107,8 @@ def _summary_table(results):
     head = f"{'run':<12}{'peak |u|':>12}{'final |e|':>12}"
     lines = [head, "-" * len(head)]
     for name, res in results.items():
-        e = np.abs(res.e[-1]) if res.e.ndim == 1 else np.linalg.norm(res.e[-1])
-        lines.append(f"{name:<12}{np.max(np.abs(res.u)):>12.4f}{e:>12.2e}")
+        s = res.summary()  # without the efforts for a decimated run
+        lines.append(f"{name:<12}{s['peak_abs_u']:>12.4f}{s['final_abs_e']:>12.2e}")
     every = max(res.record_every for res in results.values())
     lines.append(f"(record_every = {every}: the effort ∫u² needs every step, not shown)")
     return "\n".join(lines)

@@ -38,7 +38,8 @@ def coerce_plant(obj, name="plant", need_output=True):
 
 
 class ReferenceModel:
-    r"""Reference model :math:`\dot x_r = A_r x_r + b_r u_r`, :math:`y_r = c_r^T x_r`, :math:`A_r` Hurwitz.
+    r"""Reference model :math:`\dot x_r = A_r x_r + b_r u_r`, :math:`y_r = c_r^T x_r`,
+    :math:`A_r` Hurwitz.
 
     Parameters
     ----------

@@ -202,7 +202,8 @@ class SimulationResult(_Result):
 @_pending_fields("t", "d", "uc_lower", "uc_upper")
 @dataclass(frozen=True, repr=False)
 class OutputFeedbackResult(_Result):
-    """One output-feedback run. Row ``k`` holds the values at ``t[k] = k*dt``, before step k's update.
+    """One output-feedback run. Row ``k`` holds the values at ``t[k] = k*dt``, before step k's
+    update.
 
     Attributes
     ----------
