@@ -15,8 +15,8 @@ from .models import LinearPlant, coerce_plant
 
 
 class _Once:
-    """A value computed on first call, then kept: one computation whatever the threads (its
-    own lock; ``functools.cached_property`` has none since Python 3.12)."""
+    """A value computed on first call, then kept; its own lock makes that one computation
+    whatever the threads."""
 
     __slots__ = ("_fn", "_value", "_lock")
 
@@ -44,8 +44,9 @@ class _Pending:
     """A result field that simulate may store as a :class:`_Once` (a signal it derives from
     the loop's record, or a constant it did not need): computed on first read and stored.
 
-    A data descriptor, so the field stays in the instance ``__dict__`` under its own name
-    (``vars(result)`` lists every field, read or not) and still goes through here."""
+    A data descriptor, not ``functools.cached_property``: the field stays in the instance
+    ``__dict__`` under its own name (``vars(result)`` lists every field, read or not), which
+    would hide a non-data descriptor."""
 
     def __init__(self, name):
         self.name = name
@@ -99,7 +100,7 @@ class _Result:
 
     def __getstate__(self):
         # Pending values hold closures over the run: pickle and copy the computed fields.
-        return {name: getattr(self, name) for name in self.__dict__}
+        return {name: getattr(self, name) for name in list(self.__dict__)}
 
     def __setstate__(self, state):
         self.__dict__.update(state)
