@@ -2,6 +2,7 @@
 
 import copy
 import pickle
+import threading
 
 import numpy as np
 import pytest
@@ -33,7 +34,8 @@ def test_copies_are_read_only_and_equal(run, how):
 def _parts(res):
     """(common, signals) as simulate hands them to _of_run, every value pending."""
     values = {k: getattr(res, k) for k in vars(res) if k != "meta"}
-    values.update({k: simulation._Once(lambda v=values[k]: np.array(v))
+    lock = threading.RLock()
+    values.update({k: simulation._Once(lambda v=values[k]: np.array(v), lock)
                    for k in type(res)._PENDING})
     common = {k: values.pop(k) for k in ("t", "r", "d", "uc_lower", "uc_upper", "dt", "tube",
                                          "record_every")}
@@ -47,11 +49,32 @@ def test_one_base_for_both_results():
             assert name not in vars(cls), (cls, name)  # inherited, not copied
 
 
-def test_only_declared_fields_may_be_pending(run):
-    common, signals = _parts(run)
-    signals["u"] = simulation._Once(lambda: run.u)
-    with pytest.raises(TypeError, match="u cannot be computed on first read"):
-        type(run)._of_run(common, signals)
+def state_feedback(**kw):
+    ref = tmrac.ReferenceModel([[0.0, 1.0], [-4.0, -3.0]], [0.0, 2.0])
+    ctrl = tmrac.StateFeedbackTMRAC(ref, dt=1e-3, gamma_i=5.0, **kw)
+    return tmrac.LinearPlant([[0.0, 1.0], [2.0, -1.0]], [0.0, 1.5], x0=[0.1, 0.0]), ctrl
+
+
+RUNS = {
+    "tube": lambda: tmrac.simulate(*state_feedback(tube=(-1.0, 1.0)), r=1.0, t_final=0.1),
+    "classical": lambda: tmrac.simulate(*state_feedback(tube=None), r=1.0, t_final=0.1),
+    "band and d": lambda: tmrac.simulate(*state_feedback(tube=(-1.0, 1.0)), r=1.0, d=0.2,
+                                         t_final=0.1, tube=(-0.5, 0.5), record_every=3),
+    "signals": lambda: tmrac.simulate(*state_feedback(tube=(-1.0, 1.0)), r=1.0, t_final=0.1,
+                                      signals=("e", "xr_upper")),
+    "output": lambda: example2(t_final=0.1).tube,
+}
+
+
+@pytest.mark.parametrize("make", RUNS.values(), ids=RUNS.keys())
+def test_simulate_leaves_pending_only_the_declared_fields(make):
+    res = make()
+    pending = {k for k, v in vars(res).items() if isinstance(v, simulation._Once)}
+    assert pending and pending <= type(res)._PENDING, pending
+    for name in pending:
+        value = getattr(res, name)
+        assert isinstance(value, np.ndarray) and not value.flags.writeable, name
+        assert vars(res)[name] is value
 
 
 def test_unread_fields_show_as_pending(run):

@@ -15,13 +15,13 @@ from .models import LinearPlant, coerce_plant
 
 
 class _Once:
-    """A value computed on first call, then kept; its own lock makes that one computation
-    whatever the threads."""
+    """A value computed on first call, then kept. ``lock`` (a run's, re-entrant: one pending
+    value may read another) makes that one computation whatever the threads."""
 
     __slots__ = ("_fn", "_value", "_lock")
 
-    def __init__(self, fn):
-        self._fn, self._value, self._lock = fn, None, threading.Lock()
+    def __init__(self, fn, lock):
+        self._fn, self._value, self._lock = fn, None, lock
 
     def __call__(self):
         if self._fn is not None:
@@ -88,12 +88,9 @@ class _Result:
     def _of_run(cls, common, signals):
         """cls(**common, **signals) without the frozen dataclass's per-field __setattr__ (its
         fields and defaults are the same; simulate calls this once per run). A value may be
-        a :class:`_Once` for a field declared pending."""
+        a :class:`_Once` for a field declared pending (tests/test_results.py checks)."""
         res = cls.__new__(cls)
         res.__dict__.update(common, **signals, meta={})
-        for name, value in res.__dict__.items():
-            if type(value) is _Once and name not in cls._PENDING:
-                raise TypeError(f"{cls.__name__}.{name} cannot be computed on first read")
         for value in common.values():  # the record of a run: read-only (C++ marks its own)
             _read_only(value)
         return res
@@ -390,9 +387,14 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     grid = _arrays.Grid(n_steps, ctrl.dt)  # the time grid is made only for a callable
     r_arr = _arrays.signal("r", r, grid)
     empty = np.zeros(0)
+    lock = threading.RLock()  # the run's pending values share one lock
+
+    def once(fn):
+        return _Once(fn, lock)
+
     # Constant signals the loop does not need are made for the result on first access.
     if _arrays.constant(d) == 0.0:
-        d_arr, d_rec = empty, _Once(lambda: _filled(rows, 0.0))
+        d_arr, d_rec = empty, once(lambda: _filled(rows, 0.0))
     else:
         d_arr = _arrays.signal("d", d, grid)
         d_rec = d_arr[::every]
@@ -414,8 +416,8 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         band = (empty, empty)
         lo_v, hi_v = ctrl.tube if ctrl.tube_enabled else (0.0, 0.0)
         edge = (lambda: np.full(n_steps, lo_v), lambda: np.full(n_steps, hi_v))
-        uc_rec = (_Once(lambda: _filled(rows, lo_v)), _Once(lambda: _filled(rows, hi_v)))
-    common = dict(t=_Once(lambda: grid.t[::every]), r=r_arr[::every], d=d_rec,
+        uc_rec = (once(lambda: _filled(rows, lo_v)), once(lambda: _filled(rows, hi_v)))
+    common = dict(t=once(lambda: grid.t[::every]), r=r_arr[::every], d=d_rec,
                   uc_lower=uc_rec[0], uc_upper=uc_rec[1], dt=ctrl.dt, tube=ctrl.tube_enabled,
                   record_every=every)
     if isinstance(ctrl, OutputFeedbackTMRAC):
@@ -440,13 +442,13 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         progress, n_steps)
     values = {k: out.get(k) if k in wanted else None for k in _SF_SIGNALS}
     if "e" in wanted:
-        values["e"] = _Once(
+        values["e"] = once(
             lambda: np.subtract(out["x"], out["xr"], out=_core._empty(out["x"].shape)))
     if "omega" in wanted:
-        values["omega"] = _Once(lambda: _regressor(out["x"], common["r"]))
-    edges = _Once(lambda: _core.reference_edges(ctrl, r_arr, edge[0](), edge[1](), every))
+        values["omega"] = once(lambda: _regressor(out["x"], common["r"]))
+    edges = once(lambda: _core.reference_edges(ctrl, r_arr, edge[0](), edge[1](), every))
     for j, k in enumerate(("xr_lower", "xr_upper")):
-        values[k] = _Once(lambda j=j: edges()[j]) if k in wanted else None
+        values[k] = once(lambda j=j: edges()[j]) if k in wanted else None
     return SimulationResult._of_run(common, {k: values.get(k) for k in _SF_SIGNALS})
 
 
