@@ -225,7 +225,7 @@ def _cmd_run(args):
         tplot = _pyplot()
         _save(tplot.tube_comparison(res, title=f"{stem}: {label}"), args.outdir,
               f"{stem}_tube.png", written)
-        _save(tplot.regressor_and_gains(res, title=f"{stem}: regressor and gains"),
+        _save(tplot.regressor_and_gains(res, title=f"{stem} ({label} run)"),
               args.outdir, f"{stem}_gains.png", written)
     _report(written)
     return 0

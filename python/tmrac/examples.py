@@ -114,7 +114,8 @@ def run_example1(outdir="out", plot=True):
             fig = tplot.tube_comparison(runs[r].tube, runs[r].classical,
                                         title=f"Example 1, r = {r:+g}")
             _save(fig, outdir, f"fig{fig_no}_example1_r{r:+g}.png", written)
-        fig = tplot.regressor_and_gains(runs[3.0].tube, title="Example 1, r = +3")
+        fig = tplot.regressor_and_gains(runs[3.0].tube,
+                                        title="Fig. 4, Example 1 (tube run, r = +3)")
         _save(fig, outdir, "fig4_example1_regressor_gains.png", written)
     return runs, written
 
@@ -134,7 +135,7 @@ def run_example2(outdir="out", plot=True):
         os.makedirs(outdir, exist_ok=True)
         fig = tplot.tube_comparison(cmp.tube, cmp.classical, title="Example 2, r = -2")
         _save(fig, outdir, "fig5_example2.png", written)
-        fig = tplot.regressor_and_gains(cmp.tube, title="Example 2: regressor and gains")
+        fig = tplot.regressor_and_gains(cmp.tube, title="Example 2 (tube run, r = -2)")
         _save(fig, outdir, "example2_regressor_gains.png", written)
     return cmp, written
 

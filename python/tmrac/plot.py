@@ -14,12 +14,24 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+#: The tube's two edges: distinct colours and line styles, so neither depends on a grey shade.
+LOWER_EDGE = dict(color="tab:purple", ls="--", lw=1.0)
+UPPER_EDGE = dict(color="tab:orange", ls="-.", lw=1.0)
+
+
 def _outputs(res, component):
     """(y, y_r, y_r^-, y_r^+) of a state-feedback (one state component) or output-feedback run."""
     if hasattr(res, "yr"):
         return res.y, res.yr, res.yr_lower, res.yr_upper
     return (res.x[:, component], res.xr[:, component], res.xr_lower[:, component],
             res.xr_upper[:, component])
+
+
+def _output_label(res, component):
+    """What the upper axis shows: the plant output, or which state component stands for it."""
+    if hasattr(res, "yr"):
+        return "plant output $y$, reference $y_r$"
+    return f"state $x_{{{component + 1}}}$ (as $y$), reference $x_{{r,{component + 1}}}$"
 
 
 def tube_comparison(tube, classical=None, component=0, title=None):
@@ -39,11 +51,11 @@ def tube_comparison(tube, classical=None, component=0, title=None):
     y, yr, lo, hi = _outputs(tube, component)
     top.fill_between(t, np.minimum(lo, hi), np.maximum(lo, hi), color="0.85",
                      label="tube $[y_r^-, y_r^+]$")
-    top.plot(t, lo, color="0.5", lw=0.8, label="$y_r^-$")
-    top.plot(t, hi, color="0.3", lw=0.8, label="$y_r^+$")
+    top.plot(t, lo, label="$y_r^-$", **LOWER_EDGE)
+    top.plot(t, hi, label="$y_r^+$", **UPPER_EDGE)
     top.plot(t, yr, "r--", lw=1.2, label="$y_r$")
     top.plot(t, y, "b", lw=1.2, label="$y$")
-    top.set_ylabel("output")
+    top.set_ylabel(_output_label(tube, component))
     top.legend(loc="best", fontsize=8)
     top.grid(True, alpha=0.3)
     bottom.plot(t, np.abs(tube.u), "b", lw=1.2, label="$|u|$ with tube")
@@ -60,7 +72,10 @@ def tube_comparison(tube, classical=None, component=0, title=None):
 
 
 def regressor_and_gains(res, title=None):
-    """Fig. 4: the regressor ``ω(t)`` and the gains ``θ(t)`` (and ``θ_c``)."""
+    """Fig. 4: the regressor ``ω(t)`` and the gains ``θ(t)`` (and ``θ_c``).
+
+    The figure's title is ``title`` followed by what it shows (the title says so even when
+    ``title`` is None)."""
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
     m = res.omega.shape[1]
     if hasattr(res, "yr"):  # output feedback: [y, x1, x2, r]
@@ -80,8 +95,10 @@ def regressor_and_gains(res, title=None):
     for ax in (top, bottom):
         ax.legend(loc="best", fontsize=8)
         ax.grid(True, alpha=0.3)
-    if title:
-        fig.suptitle(title)
+    shows = ("regressor $\\omega(t)$, adaptive gains $\\theta(t)$ and correction gain "
+             "$\\theta_c(t)$" if res.tube else
+             "regressor $\\omega(t)$ and adaptive gains $\\theta(t)$")
+    fig.suptitle(f"{title}: {shows}" if title else shows[0].upper() + shows[1:])
     fig.tight_layout()
     return fig
 
