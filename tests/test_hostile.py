@@ -87,3 +87,154 @@ def test_example1_fig4_title(tplot, tmp_path, monkeypatch):
     examples.run_example1(str(tmp_path))
     fig4 = dict(titles)["fig4_example1_regressor_gains.png"]
     assert "Fig. 4" in fig4 and "regressor" in fig4 and "gains" in fig4
+
+
+# ---- item 7: summaries of partial records ---------------------------------------------------
+
+
+def _sf(**kw):
+    ref = tmrac.ReferenceModel(A=[[-5.0]], b=[2.0])
+    plant = tmrac.LinearPlant(A=[[1.0]], b=[0.5], x0=[0.0])
+    ctrl = tmrac.StateFeedbackTMRAC(ref, dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0,
+                                    gamma_p=0.6, Q=5.0, **kw)
+    return plant, ctrl
+
+
+def _of():
+    ref = tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0])
+    plant = tmrac.LinearPlant.from_transfer_function([1.0, 3.0], [1.0, 3.0, -10.0])
+    ctrl = tmrac.OutputFeedbackTMRAC(ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1, 1),
+                                     gamma_i=5.0, gamma_p=0.5)
+    return plant, ctrl
+
+
+@pytest.mark.parametrize("kind", ["sf", "of"])
+def test_summary_of_a_partial_record(kind):
+    plant, ctrl = _sf() if kind == "sf" else _of()
+    r = 3.0 if kind == "sf" else -2.0
+    full = tmrac.simulate(plant, ctrl, r, 1.5).summary()
+    only_u = tmrac.simulate(plant, ctrl, r, 1.5, signals=["u"]).summary()
+    assert only_u == {"peak_abs_u": full["peak_abs_u"], "effort_1s": full["effort_1s"],
+                      "effort_total": full["effort_total"],
+                      "missing": {"final_abs_e": "e"}}
+    only_e = tmrac.simulate(plant, ctrl, r, 1.5, signals=["e"]).summary()
+    assert only_e == {"final_abs_e": full["final_abs_e"],
+                      "missing": {"peak_abs_u": "u", "effort_1s": "u", "effort_total": "u"}}
+    assert "missing" not in full
+    with pytest.raises(tmrac.InvalidParameterError, match="signals: effort needs 'u'"):
+        tmrac.simulate(plant, ctrl, r, 1.5, signals=["theta"]).effort()
+
+
+# ---- item 5: runs too large for memory -------------------------------------------------------
+
+
+@pytest.mark.parametrize("t_final", [1e9, 1e20])
+def test_a_run_too_large_is_refused_up_front(t_final):
+    plant, ctrl = _sf()
+    with pytest.raises(tmrac.InvalidParameterError) as info:
+        tmrac.simulate(plant, ctrl, 3.0, t_final)
+    msg = str(info.value)
+    assert msg.startswith("t_final: ") and "GiB" in msg and "bytes" in msg
+    assert "shorten t_final" in msg and "record_every" in msg and "signals" in msg
+
+
+def test_t_final_overflowing_the_step_count():
+    plant, ctrl = _sf()
+    with pytest.raises(tmrac.InvalidParameterError, match="t_final: .*overflows"):
+        tmrac.simulate(plant, ctrl, 3.0, 1e308)
+
+
+def test_memory_limit_counts_records_and_inputs(monkeypatch):
+    from tmrac import simulation
+
+    plant, ctrl = _sf()
+    # 10^5 steps: every signal (n = 1: 14 record columns + t, d and the band's 2) is
+    # 18 doubles a row, the inputs (r and the band's 2 constant edges) 3 a step.
+    need = 8 * 10**5 * (18 + 3)
+    monkeypatch.setattr(simulation, "MEMORY_LIMIT", need)
+    tmrac.simulate(plant, ctrl, 3.0, 100.0)
+    monkeypatch.setattr(simulation, "MEMORY_LIMIT", need - 1)
+    with pytest.raises(tmrac.InvalidParameterError, match=f"t_final: 100000 steps need {need} "
+                                                          "bytes.*record less: record_every"):
+        tmrac.simulate(plant, ctrl, 3.0, 100.0)
+    # Recording less fits.
+    res = tmrac.simulate(plant, ctrl, 3.0, 100.0, record_every=10, signals=["u"])
+    assert res.u.shape == (10**4,)
+    monkeypatch.setattr(simulation, "MEMORY_LIMIT", None)
+    monkeypatch.setenv("TMRAC_MEMORY_LIMIT", str(need - 1))
+    assert simulation.memory_limit() == need - 1
+    with pytest.raises(tmrac.InvalidParameterError, match="t_final"):
+        tmrac.simulate(plant, ctrl, 3.0, 100.0)
+    monkeypatch.setenv("TMRAC_MEMORY_LIMIT", "lots")
+    with pytest.raises(tmrac.InvalidParameterError, match="TMRAC_MEMORY_LIMIT"):
+        tmrac.simulate(plant, ctrl, 3.0, 1.0)
+    monkeypatch.delenv("TMRAC_MEMORY_LIMIT")
+    import os as _os
+
+    assert simulation.memory_limit() == 0.5 * _os.sysconf("SC_PAGE_SIZE") * \
+        _os.sysconf("SC_PHYS_PAGES")
+
+
+def test_simulate_many_too_large_is_refused():
+    plant, ctrl = _sf()
+    with pytest.raises(tmrac.InvalidParameterError, match="t_final: .*GiB"):
+        tmrac.simulate_many(plant, [ctrl], 3.0, 1e9)
+
+
+# ---- item 5: a callable evaluated on the whole grid ------------------------------------------
+
+
+TP, RP = np.array([0.0, 0.4, 0.8, 1.2, 2.0]), np.array([1.0, -1.0, 2.0, 0.5, -2.0])
+
+
+def test_a_vectorisable_callable_is_called_on_the_grid():
+    plant, ctrl = _sf()
+    calls = []
+
+    def r(t):
+        calls.append(np.ndim(t))
+        return np.interp(t, TP, RP)
+
+    res = tmrac.simulate(plant, ctrl, r, 2.0)
+    # Once on the grid, a few per-sample checks: not once per step (2000).
+    assert calls[0] == 1 and len(calls) <= 6
+    grid = np.arange(2000) * 1e-3
+    ref = tmrac.simulate(plant, ctrl, np.interp(grid, TP, RP), 2.0)
+    np.testing.assert_array_equal(res.u, ref.u)
+    np.testing.assert_array_equal(res.r, ref.r)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: (lambda t: 1.0 if t < 0.7 else -1.0),            # fails on an array
+    lambda: (lambda t: 3.0),                                 # a scalar for an array
+    lambda: (lambda t: np.zeros_like(t) if np.ndim(t) else np.sin(t)),  # lies on arrays
+    lambda: (lambda t: [np.sin(t)]),                         # a list
+])
+def test_other_callables_are_called_per_sample(make):
+    plant, ctrl = _sf()
+    fn = make()
+    grid = np.arange(2000) * 1e-3
+    expected = np.array([float(np.ravel(fn(tk))[0]) for tk in grid])
+    ref = tmrac.simulate(plant, ctrl, expected, 2.0)
+    if isinstance(fn(0.0), list):
+        with pytest.raises(tmrac.InvalidParameterError, match="r: "):
+            tmrac.simulate(plant, ctrl, fn, 2.0)
+        return
+    res = tmrac.simulate(plant, ctrl, fn, 2.0)
+    np.testing.assert_array_equal(res.u, ref.u)
+
+
+def test_vectorised_callables_in_simulate_many_and_disturbance():
+    plant, ctrl = _sf()
+    calls = []
+
+    def d(t):
+        calls.append(1)
+        return 0.1 * np.sin(3.0 * t)
+
+    one = tmrac.simulate(plant, ctrl, 3.0, 2.0, d=d)
+    assert len(calls) <= 6
+    calls.clear()
+    batch = tmrac.simulate_many(plant, [ctrl], 3.0, 2.0, d=d, signals=("u",))
+    assert len(calls) <= 6
+    np.testing.assert_array_equal(batch.u[0], one.u)

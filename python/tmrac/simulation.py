@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import threading
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -123,6 +125,9 @@ class _Result:
             raise InvalidParameterError(
                 "record_every: effort needs every step; this run kept every "
                 f"{self.record_every}th only")
+        if self.u is None:
+            raise InvalidParameterError(
+                "signals: effort needs 'u', which this run did not record (add it to signals)")
         k = self.n_steps if t_end is None else int(round(t_end / self.dt))
         return float(np.sum(self.u[:k] ** 2) * self.dt)
 
@@ -130,13 +135,24 @@ class _Result:
         """Peak |u|, ∫u² over the first second and the whole run, final |e|.
 
         The two efforts need every step: a run with ``record_every > 1`` gives only
-        ``peak_abs_u`` (over the recorded steps) and ``final_abs_e``.
+        ``peak_abs_u`` (over the recorded steps) and ``final_abs_e``. A run recorded with
+        ``signals`` gives what its signals allow (``u`` for the first three, ``e`` for the
+        last) and lists the others under ``"missing"``: ``{name: signal to record}``.
         """
-        out = {"peak_abs_u": float(np.max(np.abs(self.u)))}
-        if self.record_every == 1:
-            out["effort_1s"] = self.effort(min(1.0, self.t[-1] + self.dt))
-            out["effort_total"] = self.effort()
-        out["final_abs_e"] = self._final_abs_e()
+        out, missing = {}, {}
+        if self.u is None:
+            missing.update(peak_abs_u="u", effort_1s="u", effort_total="u")
+        else:
+            out["peak_abs_u"] = float(np.max(np.abs(self.u)))
+            if self.record_every == 1:
+                out["effort_1s"] = self.effort(min(1.0, self.t[-1] + self.dt))
+                out["effort_total"] = self.effort()
+        if self.e is None:
+            missing["final_abs_e"] = "e"
+        else:
+            out["final_abs_e"] = self._final_abs_e()
+        if missing:
+            out["missing"] = missing
         return out
 
     def _final_abs_e(self) -> float:
@@ -280,7 +296,10 @@ def _steps(t_final, dt):
     t_final = _arrays.scalar("t_final", t_final)
     if not np.isfinite(t_final) or t_final <= 0:
         raise InvalidParameterError(f"t_final: must be finite and > 0, got {t_final}")
-    n = int(round(t_final / dt))
+    n = t_final / dt
+    if not np.isfinite(n):
+        raise InvalidParameterError(f"t_final: {t_final} / dt = {dt} overflows the step count")
+    n = int(round(n))
     if n < 1:
         raise InvalidParameterError(f"t_final: {t_final} is shorter than one step dt={dt}")
     return n
@@ -296,6 +315,121 @@ _SF_SIGNALS, _OF_SIGNALS = (
 #: State-feedback signals simulate derives from the loop's record on first read, bit for
 #: bit what the loop would have recorded (the loop need not record them).
 _SF_DERIVED = ("e", "omega", "xr_lower", "xr_upper")
+
+
+#: Bytes a run may take for its records and per-step inputs; ``None``: the environment
+#: variable ``TMRAC_MEMORY_LIMIT`` (bytes) if set, else half the physical memory.
+MEMORY_LIMIT = None
+
+
+def memory_limit() -> float:
+    """The byte limit :func:`simulate` checks a run against before allocating it
+    (:data:`MEMORY_LIMIT`, else ``TMRAC_MEMORY_LIMIT``, else half the physical memory;
+    ``inf`` where the physical memory is unknown)."""
+    if MEMORY_LIMIT is not None:
+        return float(MEMORY_LIMIT)
+    env = os.environ.get("TMRAC_MEMORY_LIMIT")
+    if env:
+        try:
+            return float(env)
+        except ValueError:
+            raise InvalidParameterError(
+                f"TMRAC_MEMORY_LIMIT: expected a number of bytes, got {env!r}") from None
+    try:
+        return 0.5 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        return np.inf
+
+
+def _widths(ctrl, plant_order, names):
+    """Columns per row of each recorded signal, at most (the plant's x may be the larger)."""
+    n = ctrl.order
+    if isinstance(ctrl, OutputFeedbackTMRAC):
+        wide = {"x": plant_order, "omega": 2 * n, "theta": 2 * n}
+    else:
+        wide = {"x": max(n, plant_order), "xr": n, "e": n, "xr_lower": n, "xr_upper": n,
+                "omega": n + 1, "theta": n + 1}
+    return sum(wide.get(k, 1) for k in names)
+
+
+def _require_memory(n_steps, rows, width, inputs, cases=1):
+    """Refuse, before anything is allocated, a run whose records (rows x width doubles, per
+    case) and per-step inputs (n_steps x inputs doubles) exceed :func:`memory_limit`."""
+    records, per_step = 8 * rows * width * cases, 8 * n_steps * inputs
+    need, limit = records + per_step, memory_limit()
+    if need <= limit:
+        return
+
+    def gib(b):
+        return f"{b / 2**30:.3g} GiB"
+
+    record_less = ("record less: record_every=k keeps every k-th step, signals=[...] only "
+                   f"the signals named (the records take {gib(records)})")
+    if per_step <= limit:
+        advice = record_less
+    else:  # recording less would not be enough
+        advice = ("the per-step inputs (r, d and the band, one number per step each even when "
+                  f"constant) alone take {gib(per_step)}: shorten t_final or lengthen dt"
+                  + (f"; and {record_less}" if records > limit else ""))
+    raise InvalidParameterError(
+        f"t_final: {n_steps} steps need {need} bytes ({gib(need)}) for their records and "
+        f"per-step inputs, more than the limit of {gib(limit)} (tmrac.simulation."
+        f"MEMORY_LIMIT or TMRAC_MEMORY_LIMIT); {advice}")
+
+
+def run_memory(plant, ctrl, t_final, r=0.0, d=0.0, tube=None, record_every=1, signals=None,
+               extra_inputs=0):
+    """Check that :func:`simulate` with these arguments fits in :func:`memory_limit`
+    (raises :class:`InvalidParameterError` naming ``t_final`` if not); ``extra_inputs``
+    counts more per-step arrays the caller makes itself. Allocates nothing per step."""
+    n_steps = _steps(t_final, ctrl.dt)
+    rows = -(-n_steps // int(record_every))
+    of = isinstance(ctrl, OutputFeedbackTMRAC)
+    names = (_OF_SIGNALS if of else _SF_SIGNALS) if signals is None else list(signals)
+    band = tuple(tube) if isinstance(tube, (tuple, list)) else ()
+    sampled = [v for v in (r, d, *band) if callable(v)]
+    inputs = (1 + (_arrays.constant(d) != 0.0) + (2 if tube is not None else 0)
+              + bool(sampled) + extra_inputs)
+    if not of and tube is None and any(k in names for k in ("xr_lower", "xr_upper")):
+        inputs += 2  # the band's constant edges, made when the tube edges are first read
+    order = np.shape(getattr(plant, "A", np.zeros((ctrl.order, ctrl.order))))[0]
+    _require_memory(n_steps, rows, _widths(ctrl, order, names) + 4, inputs)
+    return n_steps
+
+
+def _sampled(name, value, grid):
+    """``_arrays.signal`` of value on the grid; a callable that takes the whole grid (and
+    agrees with its per-sample calls at a few points) is called once, not once per step."""
+    if callable(value):
+        t = grid.t if isinstance(grid, _arrays.Grid) else grid
+        whole = _on_grid(value, t)
+        if whole is not None:
+            value = whole
+    return _arrays.signal(name, value, grid)
+
+
+#: Per-sample checks of a callable evaluated on the whole grid: these fractions of it.
+_CHECK_AT = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+def _on_grid(fn, t):
+    """fn(t) for the whole grid t if fn maps arrays elementwise, else None (per sample)."""
+    try:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            out = fn(t)
+            if not isinstance(out, np.ndarray) or out.shape != t.shape or \
+                    out.dtype.kind not in "fiu":
+                return None
+            out = np.array(out, dtype=float)
+            idx = sorted({int(round(f * (t.shape[0] - 1))) for f in _CHECK_AT})
+            each = np.array([float(fn(t[k])) for k in idx])
+    except Exception:  # noqa: BLE001 - any failure on an array means: call it per sample
+        return None
+    # Array and scalar paths of numpy's ufuncs may differ in the last bits.
+    if not np.allclose(out[idx], each, rtol=1e-12, atol=1e-300, equal_nan=True):
+        return None
+    return out
 
 
 def _signal_list(signals, known):
@@ -381,11 +515,14 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         raise InvalidParameterError(
             f"plant: has order {modelled.order} but the controller has order {ctrl.order}"
         )
-    n_steps = _steps(t_final, ctrl.dt)
+    if signals is not None:
+        _signal_list(signals, _OF_SIGNALS if isinstance(ctrl, OutputFeedbackTMRAC)
+                     else _SF_SIGNALS)
+    n_steps = run_memory(plant, ctrl, t_final, r, d, tube, record_every, signals)
     every = int(record_every)
     rows = -(-n_steps // every)
     grid = _arrays.Grid(n_steps, ctrl.dt)  # the time grid is made only for a callable
-    r_arr = _arrays.signal("r", r, grid)
+    r_arr = _sampled("r", r, grid)
     empty = np.zeros(0)
     lock = threading.RLock()  # the run's pending values share one lock
 
@@ -396,7 +533,7 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     if _arrays.constant(d) == 0.0:
         d_arr, d_rec = empty, once(lambda: _filled(rows, 0.0))
     else:
-        d_arr = _arrays.signal("d", d, grid)
+        d_arr = _sampled("d", d, grid)
         d_rec = d_arr[::every]
     if tube is not None:
         if not ctrl.tube_enabled:
@@ -405,7 +542,7 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
             lo, hi = tube
         except (TypeError, ValueError) as exc:
             raise InvalidParameterError("tube: expected (lower, upper)") from exc
-        lo, hi = _arrays.signal("tube lower", lo, grid), _arrays.signal("tube upper", hi, grid)
+        lo, hi = _sampled("tube lower", lo, grid), _sampled("tube upper", hi, grid)
         if np.any(lo > hi):
             k = int(np.flatnonzero(lo > hi)[0])
             raise InvalidParameterError(f"tube: lower > upper at step {k}")
@@ -527,7 +664,7 @@ def _per_case(name, value, t, cases):
                     f"got {arr.shape}")
             rows = [_arrays.signal(f"{name}[{i}]", arr[i], t) for i in range(cases)]
             return np.ascontiguousarray(np.stack(rows))
-    return _arrays.signal(name, value, t)[None, :]  # one row, shared by every case
+    return _sampled(name, value, t)[None, :]  # one row, shared by every case
 
 
 def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1,
@@ -612,6 +749,9 @@ def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1
 
     dt = controllers[0].dt
     n_steps = _steps(t_final, dt)
+    # Per case: the signals kept; shared: t, r, d and the band, one number per step each.
+    _require_memory(n_steps, n_steps, _widths(controllers[0], max(p.order for p in plants),
+                                              list(signals)), 3 + 2 * (tube is not None), cases)
     t = np.arange(n_steps) * dt
     R = _per_case("r", r, t, cases)
     D = _per_case("d", d, t, cases)
