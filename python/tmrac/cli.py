@@ -13,7 +13,9 @@ recorded step, a header naming the columns; an ``(N, k)`` array ``x`` gives colu
 ``x_0 .. x_{k-1}``), and PNG figures unless ``--no-plot``. Progress goes to stderr.
 
 Exit status: 0 on success, 2 for a bad command line or config file (one line on stderr
-naming the key and line), 1 when a simulation fails (diverges or leaves ``max_abs``).
+naming the key and line; also a run too large for memory, see
+:func:`tmrac.simulation.memory_limit`), 1 when a simulation fails (diverges or leaves
+``max_abs``), 130 on Ctrl-C (one line, ``tmrac: interrupted``).
 Also runnable as ``python -m tmrac.cli``.
 """
 
@@ -206,6 +208,20 @@ def _config_text(path):
         return np.array(fh.read())
 
 
+def _check_size(cfg, ctrl):
+    """Refuse a run too large for memory before the config makes its per-step arrays."""
+    from .simulation import run_memory
+
+    samples = np.empty(1)  # stands for the config's sampled signals in the count
+    try:
+        run_memory(cfg.plant, ctrl, cfg.t_final, r=cfg.r.value if cfg.r.is_constant else samples,
+                   d=cfg.d.value if cfg.d.is_constant else samples,
+                   record_every=cfg.record_every,
+                   extra_inputs=1 + (not cfg.r.is_constant) + (not cfg.d.is_constant))
+    except InvalidParameterError as exc:
+        raise cfg.invalid(exc) from exc
+
+
 def _cmd_run(args):
     cfg = load_config(args.config)
     plot = not args.no_plot
@@ -215,7 +231,10 @@ def _cmd_run(args):
     stem = _stem(args.config)
     if cfg.sweep is not None:
         return _run_sweep(cfg, args, stem, plot)
-    res = _timed(args, f"{stem}: {cfg.n_steps} steps", lambda p: cfg.simulate(progress=p))
+    ctrl = cfg.controller()
+    _check_size(cfg, ctrl)
+    res = _timed(args, f"{stem}: {cfg.n_steps} steps",
+                 lambda p: cfg.simulate(ctrl, progress=p))
     label = "tube" if cfg.tube else "classical"
     print(f"{stem}: {_describe(cfg)}")
     print(_summary_table({label: res}))
@@ -243,6 +262,7 @@ def _cmd_compare(args):
     os.makedirs(args.outdir, exist_ok=True)
     stem = _stem(args.config)
     tube_ctrl = cfg.controller()
+    _check_size(cfg, tube_ctrl)
     tube = _timed(args, f"{stem} (tube): {cfg.n_steps} steps",
                   lambda p: cfg.simulate(tube_ctrl, progress=p))
     if cfg.r.is_constant:
@@ -381,7 +401,13 @@ def main(argv=None) -> int:
     commands = {"example1": _cmd_example, "example2": _cmd_example, "run": _cmd_run,
                 "compare": _cmd_compare}
     try:
-        return commands[args.command](args)
+        # Every non-finite value a config can produce is refused by name (config or simulate);
+        # numpy's overflow warnings on the way would only add lines to that one-line error.
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return commands[args.command](args)
+    except KeyboardInterrupt:
+        print("tmrac: interrupted", file=sys.stderr)
+        return 130
     except ConfigError as exc:
         where = f"{args.config}: " if getattr(args, "config", None) and \
             not str(exc).startswith(str(args.config)) else ""
@@ -399,6 +425,9 @@ def main(argv=None) -> int:
         return 1
     except OSError as exc:
         print(f"tmrac: error: {exc}", file=sys.stderr)
+        return 1
+    except MemoryError as exc:  # past the up-front size checks: the machine ran short
+        print(f"tmrac: error: out of memory ({exc or 'MemoryError'})", file=sys.stderr)
         return 1
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._core import InvalidParameterError, SimulationError
-from .simulation import simulate_many
+from .simulation import _require_memory, _steps, _widths, simulate_many
 
 __all__ = ["SweepResult", "plot_sweep", "run_sweep"]
 
@@ -97,6 +97,12 @@ def run_sweep(config, progress=None) -> SweepResult:
         raise InvalidParameterError("progress: expected a callable (done, total)")
     ctrls = config.sweep_controllers()
     total = len(ctrls)
+    try:  # before the grid is made: every case's signals, twice (batches, then joined)
+        n_steps = _steps(config.t_final, config.dt)
+        _require_memory(n_steps, n_steps, 2 * _widths(ctrls[0], config.plant.order, sw.signals),
+                        3 + 2 * min(sw.chunk, total), total)
+    except InvalidParameterError as exc:
+        raise config.invalid(exc) from exc
     t = config.time()
     r, d = config.r.for_simulate(t), config.d.for_simulate(t)
     parts = []
