@@ -238,3 +238,108 @@ def test_vectorised_callables_in_simulate_many_and_disturbance():
     batch = tmrac.simulate_many(plant, [ctrl], 3.0, 2.0, d=d, signals=("u",))
     assert len(calls) <= 6
     np.testing.assert_array_equal(batch.u[0], one.u)
+
+
+# ---- CLI: one line for every failure, 130 on Ctrl-C ------------------------------------------
+
+
+def _cli(*args, cwd=None, **kw):
+    import subprocess
+    import sys
+
+    env = dict(os.environ, MPLBACKEND="Agg")
+    return subprocess.run([sys.executable, "-m", "tmrac.cli", *map(str, args)], cwd=cwd,
+                          env=env, capture_output=True, text=True, timeout=120, **kw)
+
+
+CONFIG = """
+[plant]
+A = [[1.0]]
+b = [0.5]
+[reference]
+A = [[-5.0]]
+b = [2.0]
+[controller]
+kind = "state"
+dt = 1e-3
+tube = [-1.0, 1.0]
+gamma_i = 9.0
+gamma_p = 0.6
+Q = 5.0
+[run]
+t_final = {t_final}
+r = {r}
+"""
+
+
+@pytest.mark.parametrize("command", ["run", "compare"])
+@pytest.mark.parametrize("t_final", ["1e9", "1e20"])
+def test_cli_run_too_large_is_one_line(tmp_path, command, t_final):
+    path = tmp_path / "big.toml"
+    path.write_text(CONFIG.format(t_final=t_final, r=3.0))
+    proc = _cli(command, path, "--no-plot", "--outdir", tmp_path / "out", "-q")
+    assert proc.returncode == 2
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "run.t_final" in lines[0] and "GiB" in lines[0] and "(line 16)" in lines[0]
+
+
+def test_cli_sweep_too_large_is_one_line(tmp_path):
+    path = tmp_path / "big.toml"
+    path.write_text(CONFIG.format(t_final="1e9", r=3.0) +
+                    '[sweep]\nparameter = "gamma_i"\nvalues = [1.0, 2.0]\n')
+    proc = _cli("run", path, "--no-plot", "--outdir", tmp_path / "out", "-q")
+    assert proc.returncode == 2
+    assert len(proc.stderr.splitlines()) == 1 and "run.t_final" in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("r", [
+    '{kind = "sine", amplitude = 1e308, frequency = 1e308}',  # inf * 0, sin(inf)
+    '{kind = "square", amplitude = 1e308, offset = 1e308, period = 1.0}',  # overflow
+])
+def test_cli_numpy_warnings_do_not_leak(tmp_path, r):
+    path = tmp_path / "c.toml"
+    path.write_text(CONFIG.format(t_final=1.0, r=r))
+    proc = _cli("run", path, "--no-plot", "--outdir", tmp_path / "out", "-q")
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [f"tmrac: error: {path}: run.r: non-finite value at "
+                                        "step 0 (line 17)"], proc.stderr
+
+
+def test_cli_ctrl_c_exits_130_with_one_line(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    # A sweep of many short batches (the C++ loop does not look at signals yet): SIGINT lands
+    # between two batches, within milliseconds. The whole sweep would take minutes.
+    values = ", ".join(f"{1.0 + i / 1000:.3f}" for i in range(20000))
+    path = tmp_path / "long.toml"
+    path.write_text(CONFIG.format(t_final=20.0, r=3.0) +
+                    f'[sweep]\nparameter = "gamma_i"\nvalues = [{values}]\nchunk = 1\n'
+                    "signals = []\n")
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.Popen([sys.executable, "-m", "tmrac.cli", "run", str(path), "--no-plot",
+                             "--outdir", str(tmp_path / "out")], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        lines = []
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # wait for the first batch's progress line
+            line = proc.stderr.readline()
+            lines.append(line)
+            if " cases (" in line or not line:
+                break
+        assert " cases (" in lines[-1], lines
+        start = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=10)
+        assert time.monotonic() - start < 5
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130
+    rest = [ln for ln in err.splitlines() if " cases (" not in ln]
+    assert rest == ["tmrac: interrupted"], err
