@@ -14,7 +14,7 @@ recorded step, a header naming the columns; an ``(N, k)`` array ``x`` gives colu
 
 Exit status: 0 on success, 2 for a bad command line or config file (one line on stderr
 naming the key and line; also a run too large for memory, see
-:func:`tmrac.simulation.memory_limit`), 1 when a simulation fails (diverges or leaves
+``tmrac.simulation.memory_limit()``), 1 when a simulation fails (diverges or leaves
 ``max_abs``), 130 on Ctrl-C (one line, ``tmrac: interrupted``).
 Also runnable as ``python -m tmrac.cli``.
 """

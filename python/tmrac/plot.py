@@ -13,7 +13,6 @@ if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.b
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-
 #: The tube's two edges: distinct colours and line styles, so neither depends on a grey shade.
 LOWER_EDGE = dict(color="tab:purple", ls="--", lw=1.0)
 UPPER_EDGE = dict(color="tab:orange", ls="-.", lw=1.0)

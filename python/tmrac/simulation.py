@@ -324,7 +324,7 @@ MEMORY_LIMIT = None
 
 def memory_limit() -> float:
     """The byte limit :func:`simulate` checks a run against before allocating it
-    (:data:`MEMORY_LIMIT`, else ``TMRAC_MEMORY_LIMIT``, else half the physical memory;
+    (``MEMORY_LIMIT``, else ``TMRAC_MEMORY_LIMIT``, else half the physical memory;
     ``inf`` where the physical memory is unknown)."""
     if MEMORY_LIMIT is not None:
         return float(MEMORY_LIMIT)
@@ -354,7 +354,7 @@ def _widths(ctrl, plant_order, names):
 
 def _require_memory(n_steps, rows, width, inputs, cases=1):
     """Refuse, before anything is allocated, a run whose records (rows x width doubles, per
-    case) and per-step inputs (n_steps x inputs doubles) exceed :func:`memory_limit`."""
+    case) and per-step inputs (n_steps x inputs doubles) exceed ``memory_limit()``."""
     records, per_step = 8 * rows * width * cases, 8 * n_steps * inputs
     need, limit = records + per_step, memory_limit()
     if need <= limit:
@@ -379,7 +379,7 @@ def _require_memory(n_steps, rows, width, inputs, cases=1):
 
 def run_memory(plant, ctrl, t_final, r=0.0, d=0.0, tube=None, record_every=1, signals=None,
                extra_inputs=0):
-    """Check that :func:`simulate` with these arguments fits in :func:`memory_limit`
+    """Check that :func:`simulate` with these arguments fits in ``memory_limit()``
     (raises :class:`InvalidParameterError` naming ``t_final`` if not); ``extra_inputs``
     counts more per-step arrays the caller makes itself. Allocates nothing per step."""
     n_steps = _steps(t_final, ctrl.dt)
@@ -460,7 +460,10 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         controller's ``sign``.
     ctrl : StateFeedbackTMRAC or OutputFeedbackTMRAC
     r : float, array_like of shape (N,), or callable ``t -> float``
-        Reference input sampled at ``t_k = k * dt``.
+        Reference input sampled at ``t_k = k * dt``. A callable is first called once on the
+        whole grid (an array); if it returns an array of that shape that agrees with its
+        per-sample calls at five points (to 1e-12 relative: numpy's array and scalar paths
+        may differ in the last bits), that array is used, else it is called once per step.
     t_final : float
         Horizon [s].
     d : float, array_like (N,), or callable
@@ -491,7 +494,10 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
     Raises
     ------
     InvalidParameterError
-        For a bad argument (named in the message).
+        For a bad argument (named in the message); also, before anything is allocated, for
+        a run whose records (rows x recorded columns) and per-step inputs (``r``, ``d``, the
+        band: one number per step each, constants too, until the binding streams them) need
+        more than ``tmrac.simulation.memory_limit()`` bytes (the message names ``t_final``).
     SimulationError
         If the loop stops producing finite values or leaves ``max_abs``; the message gives
         the step.
