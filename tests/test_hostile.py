@@ -121,6 +121,10 @@ def test_summary_of_a_partial_record(kind):
     assert only_e == {"final_abs_e": full["final_abs_e"],
                       "missing": {"peak_abs_u": "u", "effort_1s": "u", "effort_total": "u"}}
     assert "missing" not in full
+    if kind == "sf":  # e = x - xr, bit for bit
+        assert tmrac.simulate(plant, ctrl, r, 1.5, signals=["x", "xr"]).summary() == {
+            "final_abs_e": full["final_abs_e"],
+            "missing": {"peak_abs_u": "u", "effort_1s": "u", "effort_total": "u"}}
     with pytest.raises(tmrac.InvalidParameterError, match="signals: effort needs 'u'"):
         tmrac.simulate(plant, ctrl, r, 1.5, signals=["theta"]).effort()
 

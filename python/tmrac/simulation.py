@@ -137,7 +137,8 @@ class _Result:
         The two efforts need every step: a run with ``record_every > 1`` gives only
         ``peak_abs_u`` (over the recorded steps) and ``final_abs_e``. A run recorded with
         ``signals`` gives what its signals allow (``u`` for the first three, ``e`` for the
-        last) and lists the others under ``"missing"``: ``{name: signal to record}``.
+        last; or ``x`` and ``xr`` in state feedback) and lists the others under
+        ``"missing"``: ``{name: signal to record}``.
         """
         out, missing = {}, {}
         if self.u is None:
@@ -147,10 +148,11 @@ class _Result:
             if self.record_every == 1:
                 out["effort_1s"] = self.effort(min(1.0, self.t[-1] + self.dt))
                 out["effort_total"] = self.effort()
-        if self.e is None:
+        final = self._final_abs_e()
+        if final is None:
             missing["final_abs_e"] = "e"
         else:
-            out["final_abs_e"] = self._final_abs_e()
+            out["final_abs_e"] = final
         if missing:
             out["missing"] = missing
         return out
@@ -209,8 +211,12 @@ class SimulationResult(_Result):
     record_every: int = 1
     meta: dict = field(default_factory=dict)
 
-    def _final_abs_e(self) -> float:
-        return float(np.linalg.norm(self.e[-1]))
+    def _final_abs_e(self):
+        if self.e is not None:
+            return float(np.linalg.norm(self.e[-1]))
+        if self.x is not None and self.xr is not None:  # e = x - xr, as the loop forms it
+            return float(np.linalg.norm(self.x[-1] - self.xr[-1]))
+        return None
 
 
 @_pending_fields("t", "d", "uc_lower", "uc_upper")
@@ -256,8 +262,8 @@ class OutputFeedbackResult(_Result):
     record_every: int = 1
     meta: dict = field(default_factory=dict)
 
-    def _final_abs_e(self) -> float:
-        return float(abs(self.e[-1]))
+    def _final_abs_e(self):
+        return None if self.e is None else float(abs(self.e[-1]))
 
 
 _PROGRESS_INTERVAL_S = 0.2  # seconds between progress reports
