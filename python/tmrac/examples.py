@@ -31,12 +31,12 @@ class ComparisonResult:
     r_adjusted: float  #: r + u_c(T): the classical run's reference (the paper's "adjusted r")
 
     def table(self) -> str:
-        """Peak |u|, ∫u²dt over the first 1 s and the whole run, final |e|."""
+        """Peak ``|u|``, ∫u²dt over the first 1 s and the whole run, final ``|e|``."""
         return effort_table({"tube": self.tube, "classical": self.classical})
 
 
 def effort_table(results) -> str:
-    """A plain-text table of :meth:`SimulationResult.summary` for named runs."""
+    """A plain-text table of :meth:`tmrac.SimulationResult.summary` for named runs."""
     head = f"{'run':<12}{'peak |u|':>12}{'∫u² 0-1 s':>14}{'∫u² total':>14}{'final |e|':>12}"
     lines = [head, "-" * len(head)]
     for name, res in results.items():

@@ -1,7 +1,7 @@
 """Bridge to python-control: its models in, tmrac controllers out as discrete-time I/O systems.
 
 python-control is optional; this module imports it only when used. The inbound half
-(``is_control_model``, ``siso_state_space``) lives in :mod:`tmrac._from_control`, which the
+(``is_control_model``, ``siso_state_space``) lives in ``tmrac._from_control``, which the
 models use without importing the controllers; it is re-exported here.
 """
 

@@ -132,7 +132,7 @@ class _Result:
         return float(np.sum(self.u[:k] ** 2) * self.dt)
 
     def summary(self) -> dict:
-        """Peak |u|, ∫u² over the first second and the whole run, final |e|.
+        """Peak ``|u|``, ∫u² over the first second and the whole run, final ``|e|``.
 
         The two efforts need every step: a run with ``record_every > 1`` gives only
         ``peak_abs_u`` (over the recorded steps) and ``final_abs_e``. A run recorded with
@@ -637,7 +637,7 @@ class BatchResult:
     t : (N,) time grid shared by all cases
     signals : dict of name -> (cases, N) or (cases, N, k) arrays, the signals asked for
     effort : (cases,) :math:`\\int u^2 dt` over the run
-    peak_abs_u : (cases,) max |u|
+    peak_abs_u : (cases,) max ``|u|``
     final_abs_e : (cases,) ‖e‖ at the last step
     rms_e : (cases,) root mean square of ‖e‖ over the steps
 
