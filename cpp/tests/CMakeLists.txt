@@ -35,7 +35,7 @@ tmrac_add_test_target(
   test_adaptive_law.cpp
   test_construction.cpp
   test_fixed_vs_dynamic.cpp
-  test_plain_path.cpp
+  test_inert_options.cpp
   test_projection.cpp
   test_simulate.cpp)
 

@@ -10,6 +10,7 @@
 #include <cmath>
 
 #include "tmrac/errors.hpp"
+#include "tmrac/hot.hpp"
 #include "tmrac/robust.hpp"
 
 namespace tmrac {
@@ -55,8 +56,8 @@ class PIAdaptiveLaw {
     robust::check(robust, m, Eigen::VectorXd(theta0_));
     robust_ = robust;
     leaking_ = robust.leaks();
+    ball_ = std::isfinite(robust.ball_radius);
     box_ = robust.box_lower.size() != 0;
-    plain_ = diagonal_ && !leaking_ && !std::isfinite(robust.ball_radius) && !box_;
     if (box_) {
       box_lower_ = robust.box_lower;
       box_upper_ = robust.box_upper;
@@ -72,7 +73,7 @@ class PIAdaptiveLaw {
       : gamma_p_(o.gamma_p_), step_gain_(o.step_gain_), leak_gain_(o.leak_gain_),
         diagonal_(o.diagonal_), gamma_p_diag_(o.gamma_p_diag_),
         step_gain_diag_(o.step_gain_diag_), leak_gain_diag_(o.leak_gain_diag_),
-        robust_(o.robust_), leaking_(o.leaking_), box_(o.box_), plain_(o.plain_),
+        robust_(o.robust_), leaking_(o.leaking_), ball_(o.ball_), box_(o.box_),
         box_lower_(o.box_ ? Vector(o.box_lower_) : Vector::Zero(o.theta_i_.size())),
         box_upper_(o.box_ ? Vector(o.box_upper_) : Vector::Zero(o.theta_i_.size())),
         leak_(o.leak_), work_(o.work_), theta0_(o.theta0_), theta_i_(o.theta_i_) {}
@@ -84,15 +85,11 @@ class PIAdaptiveLaw {
   template <class Derived>
   void set_theta_i(const Eigen::MatrixBase<Derived>& theta_i) noexcept { theta_i_ = theta_i; }
 
-  //! Diagonal gains and no robust modification: the case gains<true>,
-  //! response<true> and advance<true> compute without testing for the others.
-  bool plain() const noexcept { return plain_; }
-
   //! theta = theta_I - s Gamma_p eta.
-  template <bool Plain = false, class DerivedEta, class DerivedTheta>
-  void gains(const Eigen::MatrixBase<DerivedEta>& eta,
+  template <class DerivedEta, class DerivedTheta>
+  TMRAC_HOT void gains(const Eigen::MatrixBase<DerivedEta>& eta,
              Eigen::MatrixBase<DerivedTheta>& theta) const noexcept {
-    if (Plain || diagonal_) {
+    if (diagonal_) {
       theta = theta_i_ - gamma_p_diag_.cwiseProduct(eta);
     } else {
       theta.noalias() = theta_i_ - gamma_p_ * eta;
@@ -103,9 +100,9 @@ class PIAdaptiveLaw {
   //! theta_I^T omega - S omega^T (s Gamma_p) omega (equal up to rounding): both
   //! products need omega only, so S, the end of the longest dependency chain
   //! (through the reference model), enters in one last multiply-add.
-  template <bool Plain = false, class DerivedOmega>
-  double response(const Eigen::MatrixBase<DerivedOmega>& omega, double S) noexcept {
-    if (Plain || diagonal_) {
+  template <class DerivedOmega>
+  TMRAC_HOT double response(const Eigen::MatrixBase<DerivedOmega>& omega, double S) noexcept {
+    if (diagonal_) {
       return theta_i_.dot(omega) - S * gamma_p_diag_.cwiseProduct(omega).dot(omega);
     }
     work_.noalias() = gamma_p_ * omega;
@@ -116,34 +113,17 @@ class PIAdaptiveLaw {
 
   //! theta_I <- Pi(theta_I - h s Gamma_I eta - h sigma Gamma_I theta_I), with
   //! sigma = the fixed, switching and e-modification terms (S for the last).
-  template <bool Plain = false, class DerivedEta>
-  void advance(const Eigen::MatrixBase<DerivedEta>& eta, double S = 0.0) noexcept {
-    if constexpr (Plain) {
-      theta_i_ -= step_gain_diag_.cwiseProduct(eta);
-      return;
-    }
-    const bool leaking = leaking_;
+  template <class DerivedEta>
+  TMRAC_HOT void advance(const Eigen::MatrixBase<DerivedEta>& eta, double S = 0.0) noexcept {
     double sigma = 0.0;
-    if (leaking) {
-      sigma = robust_.sigma + robust_.nu * std::abs(S) +
-              robust::switching_sigma(theta_i_.norm(), robust_.sigma0, robust_.M0);
-      if (diagonal_) {
-        leak_ = leak_gain_diag_.cwiseProduct(theta_i_);
-      } else {
-        leak_.noalias() = leak_gain_ * theta_i_;
-      }
-    }
+    if (leaking_) sigma = leak(S);
     if (diagonal_) {
       theta_i_ -= step_gain_diag_.cwiseProduct(eta);
     } else {
       theta_i_.noalias() -= step_gain_ * eta;
     }
-    if (leaking) theta_i_ -= sigma * leak_;
-    if (std::isfinite(robust_.ball_radius)) {
-      const double norm = theta_i_.norm();
-      if (norm > robust_.ball_radius) theta_i_ *= robust_.ball_radius / norm;
-    }
-    if (box_) theta_i_ = theta_i_.cwiseMax(box_lower_).cwiseMin(box_upper_);
+    if (leaking_) theta_i_ -= sigma * leak_;
+    if (ball_ || box_) project();
   }
 
   void reset() noexcept { theta_i_ = theta0_; }
@@ -151,6 +131,27 @@ class PIAdaptiveLaw {
  private:
   template <int>
   friend class PIAdaptiveLaw;
+
+  //! leak_ = h Gamma_I theta_I before the step; returns sigma of this step.
+  double leak(double S) noexcept {
+    const double sigma = robust_.sigma + robust_.nu * std::abs(S) +
+                         robust::switching_sigma(theta_i_.norm(), robust_.sigma0, robust_.M0);
+    if (diagonal_) {
+      leak_ = leak_gain_diag_.cwiseProduct(theta_i_);
+    } else {
+      leak_.noalias() = leak_gain_ * theta_i_;
+    }
+    return sigma;
+  }
+
+  //! Pi: onto the ball, then the box.
+  void project() noexcept {
+    if (ball_) {
+      const double norm = theta_i_.norm();
+      if (norm > robust_.ball_radius) theta_i_ *= robust_.ball_radius / norm;
+    }
+    if (box_) theta_i_ = theta_i_.cwiseMax(box_lower_).cwiseMin(box_upper_);
+  }
 
   static bool is_diagonal(const Matrix& a) {
     for (Eigen::Index j = 0; j < a.cols(); ++j) {
@@ -168,8 +169,8 @@ class PIAdaptiveLaw {
   Vector gamma_p_diag_, step_gain_diag_, leak_gain_diag_;
   RobustModification robust_;
   bool leaking_ = false;   // robust_.leaks()
+  bool ball_ = false;      // projection onto |theta_I| <= ball_radius
   bool box_ = false;
-  bool plain_ = false;     // diagonal_, and no leakage, ball or box
   Vector box_lower_, box_upper_;
   Vector leak_;       // workspace: h Gamma_I theta_I
   Vector work_;       // workspace: s Gamma_p omega

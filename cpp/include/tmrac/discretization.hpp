@@ -5,6 +5,7 @@
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "tmrac/errors.hpp"
+#include "tmrac/hot.hpp"
 
 namespace tmrac {
 
@@ -61,7 +62,7 @@ class ZohSystem {
   template <class Derived>
   void set_state(const Eigen::MatrixBase<Derived>& x) noexcept { x_ = x; }
 
-  void advance(double u) noexcept {
+  TMRAC_HOT void advance(double u) noexcept {
     if constexpr (N == Eigen::Dynamic) {
       next_.noalias() = Phi_ * x_;  // a member: a temporary would allocate
       x_ = next_ + Gamma_ * u;

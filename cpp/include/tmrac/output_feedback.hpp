@@ -129,8 +129,31 @@ class OutputFeedbackTMRAC
   //! One controller step at t_k: reads y_k and r_k, returns u_k (held until
   //! the next step) and advances the reference model, the filters, theta_I
   //! and theta_c. A bad sample returns the last good u and changes no state.
-  double step(double y, double r) noexcept {
-    return core_.plain() ? step_as<true>(y, r) : step_as<false>(y, r);
+  TMRAC_HOT double step(double y, double r) noexcept {
+    if (!std::isfinite(y) || !std::isfinite(r)) {
+      status_ = StepStatus::invalid_input;
+      return u_;
+    }
+    yr_ = c_r_.dot(ref_.state());
+    e_ = y - yr_;
+    omega_(0) = y;
+    omega_.segment(1, n_ - 1) = filter_u_.state();
+    omega_.segment(n_, n_ - 1) = filter_y_.state();
+    omega_(2 * n_ - 1) = r;
+    const double u = core_.compute(omega_, e_);
+    if (!std::isfinite(u)) {
+      status_ = StepStatus::invalid_output;
+      return u_;
+    }
+    u_ = u;
+    ref_.advance(core_.reference_input(r));
+    if (n_ > 1) {
+      filter_u_.advance(u);
+      filter_y_.advance(y);
+    }
+    core_.advance();
+    status_ = StepStatus::ok;
+    return u_;
   }
 
   //! Back to the initial state given at construction (filters at zero).
@@ -198,34 +221,6 @@ class OutputFeedbackTMRAC
   const FilterState& x2_state() const noexcept { return filter_y_.state(); }
 
  private:
-  template <bool Plain>
-  double step_as(double y, double r) noexcept {
-    if (!std::isfinite(y) || !std::isfinite(r)) {
-      status_ = StepStatus::invalid_input;
-      return u_;
-    }
-    yr_ = c_r_.dot(ref_.state());
-    e_ = y - yr_;
-    omega_(0) = y;
-    omega_.segment(1, n_ - 1) = filter_u_.state();
-    omega_.segment(n_, n_ - 1) = filter_y_.state();
-    omega_(2 * n_ - 1) = r;
-    const double u = core_.template compute_as<Plain>(omega_, e_);
-    if (!std::isfinite(u)) {
-      status_ = StepStatus::invalid_output;
-      return u_;
-    }
-    u_ = u;
-    ref_.advance(core_.reference_input(r));
-    if (n_ > 1) {
-      filter_u_.advance(u);
-      filter_y_.advance(y);
-    }
-    core_.template advance_as<Plain>();
-    status_ = StepStatus::ok;
-    return u_;
-  }
-
   static Eigen::Index checked_order(Eigen::Index order) {
     if (order < 1) throw InvalidParameter("order", "must be >= 1, got " + std::to_string(order));
     check::order<N>(order, "order");

@@ -70,8 +70,33 @@ class StateFeedbackTMRAC
   //! the next step) and advances the reference model, theta_I and theta_c.
   //! A bad sample returns the last good u and leaves every state untouched.
   template <class Derived>
-  double step(const Eigen::MatrixBase<Derived>& x, double r) noexcept {
-    return core_.plain() ? step_as<true>(x, r) : step_as<false>(x, r);
+  TMRAC_HOT double step(const Eigen::MatrixBase<Derived>& x, double r) noexcept {
+    constexpr bool sized = N != Eigen::Dynamic && Derived::SizeAtCompileTime == N;
+    if ((!sized && x.size() != n_) || !std::isfinite(r) || !x.allFinite()) {
+      status_ = StepStatus::invalid_input;
+      return u_;
+    }
+    // x is read once, before any member changes: x may be one of them (ctrl.xr()).
+    if constexpr (N == Eigen::Dynamic) {
+      x_in_ = x;
+      xr_ = ref_.state();
+      e_ = x_in_ - xr_;
+      omega_.head(n_) = x_in_;
+      omega_(n_) = r;
+      return finish(omega_, e_.dot(Pb_), r);
+    } else {
+      // In locals, which also spares the compiler reloading what a store to a
+      // member might have changed; then recorded.
+      const State xv = x;
+      const State e = xv - ref_.state();
+      Regressor omega;
+      omega.template head<N>() = xv;
+      omega(N) = r;
+      xr_ = ref_.state();
+      e_ = e;
+      omega_ = omega;
+      return finish(omega, e.dot(Pb_), r);
+    }
   }
 
   //! Back to the initial state given at construction.
@@ -132,47 +157,16 @@ class StateFeedbackTMRAC
   friend class StateFeedbackTMRAC;
   friend class AdaptationAccessors<StateFeedbackTMRAC<N>, M>;
 
-  template <bool Plain, class Derived>
-  double step_as(const Eigen::MatrixBase<Derived>& x, double r) noexcept {
-    constexpr bool sized = N != Eigen::Dynamic && Derived::SizeAtCompileTime == N;
-    if ((!sized && x.size() != n_) || !std::isfinite(r) || !x.allFinite()) {
-      status_ = StepStatus::invalid_input;
-      return u_;
-    }
-    // x is read once, before any member changes: x may be one of them (ctrl.xr()).
-    if constexpr (N == Eigen::Dynamic) {
-      x_in_ = x;
-      xr_ = ref_.state();
-      e_ = x_in_ - xr_;
-      omega_.head(n_) = x_in_;
-      omega_(n_) = r;
-      return finish<Plain>(omega_, e_.dot(Pb_), r);
-    } else {
-      // In locals, which also spares the compiler reloading what a store to a
-      // member might have changed; then recorded.
-      const State xv = x;
-      const State e = xv - ref_.state();
-      Regressor omega;
-      omega.template head<N>() = xv;
-      omega(N) = r;
-      xr_ = ref_.state();
-      e_ = e;
-      omega_ = omega;
-      return finish<Plain>(omega, e.dot(Pb_), r);
-    }
-  }
-
-  //! The rest of step_as() from the regressor and S.
-  template <bool Plain>
-  double finish(const Regressor& omega, double S, double r) noexcept {
-    const double u = core_.template compute_as<Plain>(omega, S);
+  //! The rest of step() from the regressor and S.
+  TMRAC_HOT double finish(const Regressor& omega, double S, double r) noexcept {
+    const double u = core_.compute(omega, S);
     if (!std::isfinite(u)) {
       status_ = StepStatus::invalid_output;
       return u_;
     }
     u_ = u;
     ref_.advance(core_.reference_input(r));
-    core_.template advance_as<Plain>();
+    core_.advance();
     status_ = StepStatus::ok;
     return u_;
   }

@@ -5,6 +5,7 @@
 #include "tmrac/controller_state.hpp"
 #include "tmrac/discretization.hpp"
 #include "tmrac/errors.hpp"
+#include "tmrac/hot.hpp"
 #include "tmrac/lyapunov.hpp"
 #include "tmrac/output_feedback.hpp"
 #include "tmrac/parallel.hpp"

@@ -11,6 +11,7 @@
 
 #include "tmrac/adaptive_law.hpp"
 #include "tmrac/errors.hpp"
+#include "tmrac/hot.hpp"
 #include "tmrac/projection.hpp"
 #include "tmrac/robust.hpp"
 #include "tmrac/step_status.hpp"
@@ -56,8 +57,8 @@ class TubeAdaptation {
         second_(p.parametrization == 2),
         dead_zone_(p.robust.dead_zone),
         u_max_(p.u_max),
-        hedge_on_(p.hedge && std::isfinite(p.u_max)),
-        plain_(law_.plain() && tube_ && !second_ && !(dead_zone_ > 0.0) && std::isinf(u_max_)) {
+        limited_(std::isfinite(p.u_max)),
+        hedge_on_(p.hedge && std::isfinite(p.u_max)) {
     if (p.tube) check::band(p.band.lower, p.band.upper, "tube");
     if (p.parametrization != 1 && p.parametrization != 2) {
       throw InvalidParameter("parametrization", "must be 1 or 2, got " +
@@ -75,41 +76,22 @@ class TubeAdaptation {
   template <int M2>
   explicit TubeAdaptation(const TubeAdaptation<M2>& o)
       : law_(o.law_), gain_(o.gain_), tube_(o.tube_), band_(o.band_), second_(o.second_),
-        dead_zone_(o.dead_zone_), u_max_(o.u_max_), hedge_on_(o.hedge_on_), plain_(o.plain_),
-        eta_(o.eta_),
-        theta_(o.theta_), S_(o.S_), Sdz_(o.Sdz_), v_(o.v_), theta_c_(o.theta_c_), ua_(o.ua_),
+        dead_zone_(o.dead_zone_), u_max_(o.u_max_), limited_(o.limited_), hedge_on_(o.hedge_on_),
+        eta_(o.eta_), theta_(o.theta_), S_(o.S_), Sdz_(o.Sdz_), v_(o.v_), theta_c_(o.theta_c_), ua_(o.ua_),
         uc_(o.uc_), u_cmd_(o.u_cmd_), hedge_(o.hedge_) {}
 
   //! Signals of one step from omega and S; no state changes. Returns u,
-  //! limited to |u| <= u_max.
+  //! limited to |u| <= u_max; not finite if the command is not.
   template <class Derived>
-  double compute(const Eigen::MatrixBase<Derived>& omega, double S) noexcept {
-    return plain_ ? compute_as<true>(omega, S) : compute_as<false>(omega, S);
-  }
-
-  //! theta_I and theta_c to the next step, from the last compute().
-  void advance() noexcept { plain_ ? advance_as<true>() : advance_as<false>(); }
-
-  //! The default configuration: diagonal gains, no robust modification,
-  //! the tube in parametrization 1, no actuator limit. For it compute_as<true>
-  //! and advance_as<true> skip the tests for everything else (same arithmetic);
-  //! a controller branches on plain() once per step.
-  bool plain() const noexcept { return plain_; }
-
-  //! compute() for Plain == plain(), or Plain == false in any configuration.
-  template <bool Plain, class Derived>
-  double compute_as(const Eigen::MatrixBase<Derived>& omega, double S) noexcept {
+  TMRAC_HOT double compute(const Eigen::MatrixBase<Derived>& omega, double S) noexcept {
     S_ = S;
-    double Sdz = S;
-    if constexpr (!Plain) {
-      if (dead_zone_ > 0.0) Sdz = robust::dead_zone(S, dead_zone_);
-      Sdz_ = Sdz;
-    }
+    const double Sdz = dead_zone_ > 0.0 ? robust::dead_zone(S, dead_zone_) : S;
+    Sdz_ = Sdz;
     eta_ = Sdz * omega;
-    law_.template gains<Plain>(eta_, theta_);  // recorded; v below does not wait for it
-    v_ = law_.template response<Plain>(omega, Sdz);
+    law_.gains(eta_, theta_);  // recorded; v below does not wait for it
+    v_ = law_.response(omega, Sdz);
     theta_c_ = gain_.value();
-    if (Plain || (tube_ && !second_)) {
+    if (tube_ && !second_) {
       uc_ = tube_argmin(v_, 1.0 + theta_c_, band_);
       ua_ = v_ + theta_c_ * uc_;
     } else if (tube_) {
@@ -120,20 +102,16 @@ class TubeAdaptation {
       ua_ = v_;
     }
     u_cmd_ = ua_ + uc_;
-    if constexpr (Plain) {
-      return u_cmd_;  // no limit; a non-finite u is the caller's to refuse
-    }
-    const double u = std::clamp(u_cmd_, -u_max_, u_max_);
     hedge_ = 0.0;
-    if (hedge_on_ && u != u_cmd_) hedge_ = (u - u_cmd_) / theta_r_estimate();
-    return std::isfinite(u_cmd_) ? u : std::numeric_limits<double>::quiet_NaN();
+    // Without a limit u is the command itself (the clamp would lengthen u's latency chain);
+    // a non-finite u is the caller's to refuse either way.
+    return limited_ ? limit() : u_cmd_;
   }
 
-  //! advance() for Plain == plain(), or Plain == false in any configuration.
-  template <bool Plain>
-  void advance_as() noexcept {
-    law_.template advance<Plain>(eta_, S_);
-    if (Plain || (tube_ && !second_)) gain_.advance(Plain ? S_ : Sdz_, uc_);
+  //! theta_I and theta_c to the next step, from the last compute().
+  TMRAC_HOT void advance() noexcept {
+    law_.advance(eta_, S_);
+    if (tube_ && !second_) gain_.advance(Sdz_, uc_);
   }
 
   //! The reference model's input for reference r: r + u_c + hedge. The hedge (0 unless
@@ -192,6 +170,13 @@ class TubeAdaptation {
   template <int>
   friend class TubeAdaptation;
 
+  //! u_cmd_ limited to |u| <= u_max, the hedge set; NaN for a non-finite command.
+  double limit() noexcept {
+    const double u = std::clamp(u_cmd_, -u_max_, u_max_);
+    if (hedge_on_ && u != u_cmd_) hedge_ = (u - u_cmd_) / theta_r_estimate();
+    return std::isfinite(u_cmd_) ? u : std::numeric_limits<double>::quiet_NaN();
+  }
+
   //! Estimate of theta_r* = b_r / b, bounded away from zero: 1 + theta_c
   //! when theta_c is adapted (its projection keeps s(1 + theta_c) >= eps),
   //! else the r-gain (last entry of theta) clipped to s theta_r >= eps.
@@ -209,10 +194,10 @@ class TubeAdaptation {
   bool second_ = false;
   double dead_zone_ = 0.0;
   double u_max_ = std::numeric_limits<double>::infinity();
+  bool limited_ = false;   // u_max finite
   bool hedge_on_ = false;
-  bool plain_ = false;
   Regressor eta_, theta_;
-  // Sdz_: dz(S), kept for advance_as<false> only (the plain path has no dead zone).
+  // Sdz_: dz(S), the dead-zoned S that advance() feeds theta_c.
   double S_ = 0.0, Sdz_ = 0.0, v_ = 0.0, theta_c_ = 0.0, ua_ = 0.0, uc_ = 0.0;
   double u_cmd_ = 0.0, hedge_ = 0.0;
 };
