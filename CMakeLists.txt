@@ -37,25 +37,48 @@ if(Python_Interpreter_FOUND)
 endif()
 find_package(Eigen3 3.4 CONFIG REQUIRED)
 
-add_library(tmrac INTERFACE)
+# The construction-time code (checks, ZOH, Lyapunov, transfer functions) is
+# compiled once into this library; the real-time templates stay in the headers.
+# Static and position-independent: the Python module links it in.
+set(TMRAC_SOURCES
+    cpp/src/controller_state.cpp
+    cpp/src/discretization.cpp
+    cpp/src/errors.cpp
+    cpp/src/lyapunov.cpp
+    cpp/src/output_feedback.cpp
+    cpp/src/projection.cpp
+    cpp/src/reference_model.cpp
+    cpp/src/robust.cpp
+    cpp/src/simulate.cpp
+    cpp/src/transfer_function.cpp)
+list(TRANSFORM TMRAC_SOURCES PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/")
+add_library(tmrac STATIC ${TMRAC_SOURCES})
 add_library(tmrac::tmrac ALIAS tmrac)
+set_target_properties(tmrac PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(
-  tmrac INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
-                  $<INSTALL_INTERFACE:include>)
-target_compile_features(tmrac INTERFACE cxx_std_17)
-target_link_libraries(tmrac INTERFACE Eigen3::Eigen)
+  tmrac PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+               $<INSTALL_INTERFACE:include>)
+target_compile_features(tmrac PUBLIC cxx_std_17)
+target_link_libraries(tmrac PUBLIC Eigen3::Eigen)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(tmrac PRIVATE -Wall -Wextra -Wpedantic)
+  if(TMRAC_SANITIZE)  # the tests' build: the library under the sanitizers too
+    target_compile_options(tmrac PRIVATE -fsanitize=address,undefined
+                                         -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  endif()
+endif()
 
-# Installable header-only package: find_package(tmrac) gives tmrac::tmrac.
+# Installable package: find_package(tmrac) gives tmrac::tmrac (headers + library).
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 install(DIRECTORY cpp/include/tmrac DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS tmrac EXPORT tmracTargets)
+install(TARGETS tmrac EXPORT tmracTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(EXPORT tmracTargets NAMESPACE tmrac:: DESTINATION ${CMAKE_INSTALL_DATADIR}/tmrac/cmake)
 configure_package_config_file(cmake/tmracConfig.cmake.in
                               ${CMAKE_CURRENT_BINARY_DIR}/tmracConfig.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_DATADIR}/tmrac/cmake)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/tmracConfigVersion.cmake
-                                 COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+                                 COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tmracConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/tmracConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_DATADIR}/tmrac/cmake)

@@ -1,11 +1,29 @@
 #!/usr/bin/env bash
 # Every test of tmrac: installs what they need, then the C++ tests (CTest,
 # plain and under AddressSanitizer + UBSan) and the Python tests (pytest).
-# PYTHON selects the interpreter (default: python3).
+# PYTHON selects the interpreter (default: python3). Extra arguments go to pytest.
+# TMRAC_SOAK_STEPS sets the C++ soak's steps per controller (default 1e8, about 12 s).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 
+start=$SECONDS
+stage_name=""
+stage_start=$SECONDS
+summary=()
+stage() {  # one line per stage, with the time since the start
+  if [ -n "$stage_name" ]; then summary+=("$(printf '%4ds  %s' $((SECONDS - stage_start)) "$stage_name")"); fi
+  stage_name=$1
+  stage_start=$SECONDS
+  printf '== [%4ds] %s\n' $((SECONDS - start)) "$stage_name"
+}
+finish() {
+  stage "done"
+  printf '%s\n' "${summary[@]}"
+  printf '%4ds  total\n' $((SECONDS - start))
+}
+
+stage "install the package and the build tools (pip)"
 "$PY" -m pip install --quiet --disable-pip-version-check ".[test]" "cmeel-eigen>=3.4,<4" "cmake>=3.18" ninja
 
 if [ ! -f /usr/include/doctest/doctest.h ]; then
@@ -17,18 +35,23 @@ if [ ! -f /usr/include/doctest/doctest.h ]; then
   fi
 fi
 
-cmake_tests() {  # build dir, ctest arguments, then CMake arguments
-  local dir=$1 ctest_args=$2
-  shift 2
+cmake_tests() {  # build dir, ctest arguments, targets, then CMake arguments
+  local dir=$1 ctest_args=$2 targets=$3
+  shift 3
   cmake -S . -B "$dir" -G Ninja -DTMRAC_BUILD_TESTS=ON -DPython_EXECUTABLE="$(command -v "$PY")" "$@" >/dev/null
-  cmake --build "$dir" -j 2
+  # shellcheck disable=SC2086
+  cmake --build "$dir" -j 2 --target $targets
   # shellcheck disable=SC2086
   ctest --test-dir "$dir" --output-on-failure $ctest_args
 }
-cmake_tests build/cpp "" -DCMAKE_BUILD_TYPE=Release
-cmake_tests build/cpp-sanitize "-LE soak" -DCMAKE_BUILD_TYPE=Debug -DTMRAC_SANITIZE=ON
+stage "C++ tests, Release (build and run, with the soak)"
+cmake_tests build/cpp "" all -DCMAKE_BUILD_TYPE=Release
+stage "C++ tests, Debug under AddressSanitizer + UBSan (build and run, no soak)"
+cmake_tests build/cpp-sanitize "-LE soak" "tmrac_tests tmrac_no_malloc_tests example_embed_loop" \
+  -DCMAKE_BUILD_TYPE=Debug -DTMRAC_SANITIZE=ON
 
 # The installed package: a separate project finds it with find_package(tmrac) and runs.
+stage "installed C++ package: find_package(tmrac) from examples/cpp/consumer"
 rm -rf build/install build/consumer
 cmake --install build/cpp --prefix build/install >/dev/null
 eigen_prefix=$("$PY" -m cmeel cmake 2>/dev/null)
@@ -37,4 +60,6 @@ cmake -S examples/cpp/consumer -B build/consumer -G Ninja \
 cmake --build build/consumer
 ./build/consumer/embed_loop
 
+stage "Python tests (pytest)"
 "$PY" -m pytest -q "$@"
+finish

@@ -39,8 +39,11 @@ tmrac_add_test_target(
   test_projection.cpp
   test_simulate.cpp)
 
-# Separate executable: EIGEN_RUNTIME_NO_MALLOC must be set for every
-# translation unit of the program that includes Eigen (ODR).
+# Separate executable: EIGEN_RUNTIME_NO_MALLOC must be set for every translation
+# unit of the test that includes Eigen. The library it links is built without it:
+# its code runs at construction only, outside the no-malloc region, and the test's
+# own (checking) copies of Eigen's inline allocation functions come first at link
+# time. The test's first case checks that the guard is live.
 tmrac_add_test_target(tmrac_no_malloc_tests test_no_malloc.cpp)
 target_compile_definitions(tmrac_no_malloc_tests PRIVATE EIGEN_RUNTIME_NO_MALLOC)
 
@@ -54,8 +57,8 @@ foreach(t tmrac_tests tmrac_no_malloc_tests)
   endif()
 endforeach()
 
-# 1e8 steps per controller: run in the optimised build, skipped under the
-# sanitizers (ctest -LE soak) where it would take minutes.
+# 1e8 steps per controller (about 12 s; TMRAC_SOAK_STEPS overrides): run in the
+# optimised build, skipped under the sanitizers (ctest -LE soak) where it would take minutes.
 tmrac_add_test_target(tmrac_soak test_main.cpp test_soak.cpp)
 add_test(NAME soak COMMAND tmrac_soak)
 set_tests_properties(soak PROPERTIES LABELS soak TIMEOUT 600)

@@ -1,5 +1,7 @@
 #include <doctest/doctest.h>
 
+#include <Eigen/Eigenvalues>
+
 #include "test_support.hpp"
 
 using Eigen::MatrixXd;

@@ -1,7 +1,7 @@
 // Shared configurations and helpers for the C++ tests.
 #pragma once
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
 #include <cmath>
 #include <cstring>
@@ -115,7 +115,7 @@ inline MatrixXd random_matrix(std::mt19937_64& rng, Eigen::Index rows, Eigen::In
 //! Random A shifted so that its largest real eigenvalue part is -1.
 inline MatrixXd random_hurwitz(std::mt19937_64& rng, Eigen::Index n) {
   const MatrixXd R = random_matrix(rng, n, n);
-  const double abscissa = Eigen::EigenSolver<MatrixXd>(R, false).eigenvalues().real().maxCoeff();
+  const double abscissa = tmrac::check::spectral_abscissa(R);
   return R - (abscissa + 1.0) * MatrixXd::Identity(n, n);
 }
 

@@ -5,7 +5,7 @@
 // either sign (SPEC §2 omits it, which destabilises s = -1 for Gamma_p > 0).
 #pragma once
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
 #include <cmath>
 

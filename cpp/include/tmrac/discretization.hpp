@@ -1,8 +1,7 @@
 // Exact zero-order-hold discretisation and the discrete LTI system it yields.
 #pragma once
 
-#include <Eigen/Dense>
-#include <unsupported/Eigen/MatrixFunctions>
+#include <Eigen/Core>
 
 #include "tmrac/errors.hpp"
 #include "tmrac/hot.hpp"
@@ -11,17 +10,10 @@ namespace tmrac {
 
 //! Discrete pair of `x' = A x + b u` with `u` held on `[kh, (k+1)h)`:
 //! `Phi = e^{A h}`, `Gamma = ∫_0^h e^{A τ} dτ b`, from one exponential of the
-//! augmented matrix [[A, b], [0, 0]] h. Allocates; call at setup only.
-inline void zoh(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, double h,
-                Eigen::MatrixXd& Phi, Eigen::VectorXd& Gamma) {
-  const Eigen::Index n = A.rows();
-  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(n + 1, n + 1);
-  M.topLeftCorner(n, n) = A * h;
-  M.topRightCorner(n, 1) = b * h;
-  const Eigen::MatrixXd E = M.exp();
-  Phi = E.topLeftCorner(n, n);
-  Gamma = E.topRightCorner(n, 1);
-}
+//! augmented matrix [[A, b], [0, 0]] h (Eigen's MatrixFunctions, in
+//! cpp/src/discretization.cpp). Allocates; call at setup only.
+void zoh(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, double h, Eigen::MatrixXd& Phi,
+         Eigen::VectorXd& Gamma);
 
 //! `x_{k+1} = Phi x_k + Gamma u_k`, state of order `N` (or `Eigen::Dynamic`).
 //! Construction allocates (for dynamic sizes); `advance` does not.

@@ -1,11 +1,11 @@
 // Construction-time validation. Everything here may allocate and throw; the
-// real-time step never calls it.
+// real-time step never calls it. The checks are compiled once into the tmrac
+// library (cpp/src/errors.cpp); the templates here only test a size or
+// finiteness and call a compiled function to throw.
 #pragma once
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
-#include <cmath>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 
@@ -26,131 +26,61 @@ class InvalidParameter : public std::invalid_argument {
 
 namespace check {
 
-//! Shortest readable form of a number for messages (std::to_string pads).
-inline std::string num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
+//! Tolerances of the matrix checks, relative to max(1, max |m_ij|).
+//! |m - m^T| up to this still counts as symmetric (round-off of a computed matrix).
+inline constexpr double symmetry_tolerance = 1e-10;
+//! A smallest eigenvalue down to minus this still counts as positive semidefinite.
+inline constexpr double semidefinite_tolerance = 1e-12;
 
-inline void finite(double value, const char* name) {
-  if (!std::isfinite(value)) {
-    throw InvalidParameter(name, "must be finite, got " + num(value));
-  }
-}
+//! Shortest readable form of a number for messages (std::to_string pads).
+std::string num(double v);
+
+[[noreturn]] void fail_non_finite(const char* name);
+[[noreturn]] void fail_shape(Eigen::Index rows, Eigen::Index cols, Eigen::Index want_rows,
+                             Eigen::Index want_cols, const char* name);
+[[noreturn]] void fail_square(Eigen::Index rows, Eigen::Index cols, const char* name);
+[[noreturn]] void fail_order(Eigen::Index n, int fixed, const char* name);
+
+void finite(double value, const char* name);
 
 template <class Derived>
 void finite(const Eigen::MatrixBase<Derived>& m, const char* name) {
-  if (!m.allFinite()) throw InvalidParameter(name, "has non-finite entries (NaN or Inf)");
+  if (!m.allFinite()) fail_non_finite(name);
 }
 
 template <class Derived>
-void shape(const Eigen::MatrixBase<Derived>& m, Eigen::Index rows, Eigen::Index cols,
+void shape(const Eigen::EigenBase<Derived>& m, Eigen::Index rows, Eigen::Index cols,
            const char* name) {
-  if (m.rows() != rows || m.cols() != cols) {
-    std::ostringstream s;
-    s << "expected shape (" << rows << ", " << cols << "), got (" << m.rows() << ", "
-      << m.cols() << ")";
-    throw InvalidParameter(name, s.str());
-  }
+  if (m.rows() != rows || m.cols() != cols) fail_shape(m.rows(), m.cols(), rows, cols, name);
 }
 
+//! Non-empty and square.
 template <class Derived>
-void square(const Eigen::MatrixBase<Derived>& m, const char* name) {
-  if (m.rows() != m.cols() || m.rows() == 0) {
-    std::ostringstream s;
-    s << "must be a non-empty square matrix, got shape (" << m.rows() << ", " << m.cols() << ")";
-    throw InvalidParameter(name, s.str());
-  }
+void square(const Eigen::EigenBase<Derived>& m, const char* name) {
+  if (m.rows() != m.cols() || m.rows() == 0) fail_square(m.rows(), m.cols(), name);
 }
 
-template <class Derived>
-void symmetric(const Eigen::MatrixBase<Derived>& m, const char* name) {
-  const double scale = std::max(1.0, m.cwiseAbs().maxCoeff());
-  if ((m - m.transpose()).cwiseAbs().maxCoeff() > 1e-10 * scale) {
-    throw InvalidParameter(name, "must be symmetric");
-  }
-}
+void symmetric(const Eigen::MatrixXd& m, const char* name);
 
 //! Smallest eigenvalue of the symmetric part.
-template <class Derived>
-double min_eigenvalue(const Eigen::MatrixBase<Derived>& m) {
-  const Eigen::MatrixXd sym = 0.5 * (m + m.transpose());
-  return Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(sym, Eigen::EigenvaluesOnly)
-      .eigenvalues()
-      .minCoeff();
-}
+double min_eigenvalue(const Eigen::MatrixXd& m);
 
-template <class Derived>
-void positive_definite(const Eigen::MatrixBase<Derived>& m, const char* name) {
-  square(m, name);
-  finite(m, name);
-  symmetric(m, name);
-  const double lo = min_eigenvalue(m);
-  if (!(lo > 0.0)) {
-    throw InvalidParameter(name, "must be positive definite, smallest eigenvalue is " +
-                                     num(lo));
-  }
-}
-
-template <class Derived>
-void positive_semidefinite(const Eigen::MatrixBase<Derived>& m, const char* name) {
-  square(m, name);
-  finite(m, name);
-  symmetric(m, name);
-  const double lo = min_eigenvalue(m);
-  const double scale = std::max(1.0, m.cwiseAbs().maxCoeff());
-  if (lo < -1e-12 * scale) {
-    throw InvalidParameter(name, "must be positive semidefinite, smallest eigenvalue is " +
-                                     num(lo));
-  }
-}
+void positive_definite(const Eigen::MatrixXd& m, const char* name);
+void positive_semidefinite(const Eigen::MatrixXd& m, const char* name);
 
 //! Largest real part of the eigenvalues.
-template <class Derived>
-double spectral_abscissa(const Eigen::MatrixBase<Derived>& m) {
-  const Eigen::MatrixXd a = m;
-  return Eigen::EigenSolver<Eigen::MatrixXd>(a, false).eigenvalues().real().maxCoeff();
-}
+double spectral_abscissa(const Eigen::MatrixXd& m);
 
-template <class Derived>
-void hurwitz(const Eigen::MatrixBase<Derived>& m, const char* name) {
-  square(m, name);
-  finite(m, name);
-  const double abscissa = spectral_abscissa(m);
-  if (!(abscissa < 0.0)) {
-    throw InvalidParameter(name, "must be Hurwitz (all eigenvalues with negative real part), "
-                                 "largest real part is " + num(abscissa));
-  }
-}
+void hurwitz(const Eigen::MatrixXd& m, const char* name);
 
-inline void positive(double value, const char* name) {
-  finite(value, name);
-  if (!(value > 0.0)) throw InvalidParameter(name, "must be > 0, got " + num(value));
-}
-
-inline void sign(int s, const char* name) {
-  if (s != 1 && s != -1) throw InvalidParameter(name, "must be +1 or -1, got " + std::to_string(s));
-}
-
-inline void band(double lower, double upper, const char* name) {
-  if (!std::isfinite(lower) || !std::isfinite(upper)) {
-    throw InvalidParameter(name, "bounds must be finite");
-  }
-  if (lower > upper) {
-    throw InvalidParameter(name, "lower bound " + num(lower) +
-                                     " exceeds upper bound " + num(upper));
-  }
-}
+void positive(double value, const char* name);
+void sign(int s, const char* name);
+void band(double lower, double upper, const char* name);
 
 //! Fixed-size instantiations accept only their own size.
 template <int Fixed>
 void order(Eigen::Index n, const char* name) {
-  if (Fixed != Eigen::Dynamic && n != Fixed) {
-    throw InvalidParameter(name, "has order " + std::to_string(n) +
-                                     " but this instantiation is fixed to order " +
-                                     std::to_string(Fixed));
-  }
+  if (Fixed != Eigen::Dynamic && n != Fixed) fail_order(n, Fixed, name);
 }
 
 }  // namespace check

@@ -2,7 +2,7 @@
 // studies over uncertain plants, tuning the tube and the gains.
 #pragma once
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
 #include <algorithm>
 #include <atomic>

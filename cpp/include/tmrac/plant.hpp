@@ -1,7 +1,7 @@
 // A simulated linear plant x' = A x + b (u + d), y = c^T x, advanced by exact ZOH.
 #pragma once
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
 #include "tmrac/discretization.hpp"
 #include "tmrac/errors.hpp"

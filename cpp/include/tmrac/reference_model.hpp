@@ -2,7 +2,7 @@
 // optional output y_r = c_r^T x_r for output feedback (21).
 #pragma once
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
 #include "tmrac/errors.hpp"
 
@@ -15,18 +15,9 @@ struct ReferenceModel {
   Eigen::VectorXd b;  //!< b_r
   Eigen::VectorXd c;  //!< c_r (output feedback); empty when the whole state is the output
 
+  //! Throws InvalidParameter unless A_r is Hurwitz, b_r non-zero and all finite.
   ReferenceModel(const Eigen::MatrixXd& A_r, const Eigen::VectorXd& b_r,
-                 const Eigen::VectorXd& c_r = Eigen::VectorXd())
-      : A(A_r), b(b_r), c(c_r) {
-    check::hurwitz(A, "A_r");
-    check::shape(b, A.rows(), 1, "b_r");
-    check::finite(b, "b_r");
-    if (b.isZero(0.0)) throw InvalidParameter("b_r", "must not be zero (u_r would not act)");
-    if (c.size() != 0) {
-      check::shape(c, A.rows(), 1, "c_r");
-      check::finite(c, "c_r");
-    }
-  }
+                 const Eigen::VectorXd& c_r = Eigen::VectorXd());
 
   Eigen::Index order() const noexcept { return A.rows(); }
   bool has_output() const noexcept { return c.size() != 0; }

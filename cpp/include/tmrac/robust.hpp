@@ -6,7 +6,7 @@
 // sigma0 beyond; Pi: projection onto the ball |theta_I| <= M and/or a box.
 #pragma once
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
 #include <cmath>
 #include <limits>
@@ -40,36 +40,7 @@ inline double switching_sigma(double norm, double sigma0, double M0) noexcept {
 }
 
 //! Validates the settings for regressor size m and the initial theta0.
-inline void check(const RobustModification& r, Eigen::Index m, const Eigen::VectorXd& theta0) {
-  auto nonneg = [](double v, const char* name) {
-    check::finite(v, name);
-    if (v < 0.0) throw InvalidParameter(name, "must be >= 0, got " + check::num(v));
-  };
-  nonneg(r.sigma, "sigma");
-  nonneg(r.sigma0, "sigma0");
-  nonneg(r.nu, "nu");
-  nonneg(r.dead_zone, "dead_zone");
-  if (r.sigma0 > 0.0) check::positive(r.M0, "M0");
-  if (std::isnan(r.ball_radius) || !(r.ball_radius > 0.0)) {
-    throw InvalidParameter("theta_max", "must be > 0 (inf: no ball), got " + check::num(r.ball_radius));
-  }
-  const bool box = r.box_lower.size() != 0 || r.box_upper.size() != 0;
-  if (box) {
-    check::shape(r.box_lower, m, 1, "theta_box lower");
-    check::shape(r.box_upper, m, 1, "theta_box upper");
-    if (r.box_lower.array().isNaN().any() || r.box_upper.array().isNaN().any() ||
-        (r.box_lower.array() > r.box_upper.array()).any()) {
-      throw InvalidParameter("theta_box", "needs lower <= upper in every entry, no NaN");
-    }
-  }
-  if (theta0.norm() > r.ball_radius) {
-    throw InvalidParameter("theta0", "lies outside the ball |theta_I| <= theta_max");
-  }
-  if (box && ((theta0.array() < r.box_lower.array()).any() ||
-              (theta0.array() > r.box_upper.array()).any())) {
-    throw InvalidParameter("theta0", "lies outside the box theta_box");
-  }
-}
+void check(const RobustModification& r, Eigen::Index m, const Eigen::VectorXd& theta0);
 
 }  // namespace robust
 }  // namespace tmrac

@@ -2,7 +2,7 @@
 // in the order of SPEC §5.
 #pragma once
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
 #include <cmath>
 

@@ -1,13 +1,10 @@
 // SISO transfer functions num(s)/den(s) (coefficients, highest power first):
 // realisation, poles and zeros, relative degree, strict positive realness.
-// Setup-time code: allocates and throws.
+// Setup-time code: allocates and throws; compiled in cpp/src/transfer_function.cpp.
 #pragma once
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
-#include <algorithm>
-#include <cmath>
-#include <complex>
 #include <string>
 
 #include "tmrac/errors.hpp"
@@ -24,154 +21,55 @@ struct StateSpace {
 namespace poly {
 
 //! Drops leading zero coefficients (keeps at least one).
-inline Eigen::VectorXd trim(const Eigen::VectorXd& p) {
-  Eigen::Index i = 0;
-  while (i + 1 < p.size() && p(i) == 0.0) ++i;
-  return p.tail(p.size() - i);
-}
+Eigen::VectorXd trim(const Eigen::VectorXd& p);
 
 //! Roots of a polynomial (highest power first) as eigenvalues of its companion matrix.
-inline Eigen::VectorXcd roots(const Eigen::VectorXd& coefficients) {
-  const Eigen::VectorXd p = trim(coefficients);
-  const Eigen::Index n = p.size() - 1;
-  if (n <= 0) return Eigen::VectorXcd(0);
-  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(n, n);
-  C.row(0) = -p.tail(n).transpose() / p(0);
-  C.bottomLeftCorner(n - 1, n - 1).setIdentity();
-  return Eigen::EigenSolver<Eigen::MatrixXd>(C, false).eigenvalues();
-}
+Eigen::VectorXcd roots(const Eigen::VectorXd& coefficients);
 
 //! Monic polynomial with the given roots (complex roots in conjugate pairs).
-inline Eigen::VectorXd from_roots(const Eigen::VectorXcd& r) {
-  Eigen::VectorXcd p = Eigen::VectorXcd::Zero(r.size() + 1);
-  p(0) = 1.0;
-  for (Eigen::Index k = 0; k < r.size(); ++k) {
-    for (Eigen::Index i = k + 1; i > 0; --i) p(i) -= r(k) * p(i - 1);
-  }
-  return p.real();
-}
+Eigen::VectorXd from_roots(const Eigen::VectorXcd& r);
 
 //! det(sI - A), highest power first.
-inline Eigen::VectorXd characteristic(const Eigen::MatrixXd& A) {
-  return from_roots(Eigen::EigenSolver<Eigen::MatrixXd>(A, false).eigenvalues());
-}
+Eigen::VectorXd characteristic(const Eigen::MatrixXd& A);
 
-inline Eigen::VectorXd multiply(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
-  Eigen::VectorXd out = Eigen::VectorXd::Zero(a.size() + b.size() - 1);
-  for (Eigen::Index i = 0; i < a.size(); ++i) out.segment(i, b.size()) += a(i) * b;
-  return out;
-}
+Eigen::VectorXd multiply(const Eigen::VectorXd& a, const Eigen::VectorXd& b);
 
 //! p(-s) from p(s).
-inline Eigen::VectorXd mirror(const Eigen::VectorXd& p) {
-  Eigen::VectorXd out = p;
-  const Eigen::Index n = p.size() - 1;
-  for (Eigen::Index i = 0; i <= n; ++i) {
-    if ((n - i) % 2 == 1) out(i) = -out(i);
-  }
-  return out;
-}
+Eigen::VectorXd mirror(const Eigen::VectorXd& p);
 
-inline bool hurwitz(const Eigen::VectorXd& p) {
-  const Eigen::VectorXcd r = roots(p);
-  return r.size() == 0 || r.real().maxCoeff() < 0.0;
-}
+bool hurwitz(const Eigen::VectorXd& p);
 
 }  // namespace poly
 
 //! Checks num/den and returns them trimmed, den made monic.
-inline void normalize(Eigen::VectorXd& num, Eigen::VectorXd& den, const char* name) {
-  check::finite(num, name);
-  check::finite(den, name);
-  if (den.size() == 0 || num.size() == 0) throw InvalidParameter(name, "num and den must be non-empty");
-  den = poly::trim(den);
-  num = poly::trim(num);
-  if (den(0) == 0.0) throw InvalidParameter(name, "den must not be zero");
-  if (num.size() == 1 && num(0) == 0.0) throw InvalidParameter(name, "num must not be zero");
-  if (num.size() >= den.size()) {
-    throw InvalidParameter(name, "must be strictly proper (deg num < deg den), got deg num = " +
-                                     std::to_string(num.size() - 1) + ", deg den = " +
-                                     std::to_string(den.size() - 1));
-  }
-  num /= den(0);
-  den /= den(0);
-}
+void normalize(Eigen::VectorXd& num, Eigen::VectorXd& den, const char* name);
 
 //! Controllable canonical realisation of num/den: A companion of den, b = e_1,
 //! c the numerator coefficients aligned to the powers s^{n-1}, ..., 1.
-inline StateSpace realize(Eigen::VectorXd num, Eigen::VectorXd den, const char* name = "tf") {
-  normalize(num, den, name);
-  const Eigen::Index n = den.size() - 1;
-  if (n == 0) throw InvalidParameter(name, "den must have degree >= 1");
-  StateSpace ss;
-  ss.A = Eigen::MatrixXd::Zero(n, n);
-  ss.A.row(0) = -den.tail(n).transpose();
-  ss.A.bottomLeftCorner(n - 1, n - 1).setIdentity();
-  ss.b = Eigen::VectorXd::Zero(n);
-  ss.b(0) = 1.0;
-  ss.c = Eigen::VectorXd::Zero(n);
-  ss.c.tail(num.size()) = num;
-  return ss;
-}
+StateSpace realize(Eigen::VectorXd num, Eigen::VectorXd den, const char* name = "tf");
+
+//! Numerator coefficients of c^T (sI - A)^{-1} b up to this, relative to the
+//! scale of the computation, are cancellation round-off and set to zero.
+inline constexpr double numerator_cancellation_tolerance = 1e-12;
 
 //! (num, den) of c^T (sI - A)^{-1} b, den monic: the numerator is
 //! det(sI - A + b c^T) - det(sI - A) (matrix determinant lemma).
-inline void transfer_function(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
-                              const Eigen::VectorXd& c, Eigen::VectorXd& num,
-                              Eigen::VectorXd& den) {
-  den = poly::characteristic(A);
-  const Eigen::VectorXd shifted = poly::characteristic(A - b * c.transpose());
-  num = (shifted - den).tail(den.size() - 1);
-  // Cancellation leaves round-off where exact coefficients are zero.
-  const double scale = std::max(1.0, num.cwiseAbs().maxCoeff());
-  for (Eigen::Index i = 0; i < num.size(); ++i) {
-    if (std::abs(num(i)) <= 1e-12 * scale * (1.0 + den.cwiseAbs().maxCoeff())) num(i) = 0.0;
-  }
-  num = poly::trim(num);
-}
+void transfer_function(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
+                       const Eigen::VectorXd& c, Eigen::VectorXd& num, Eigen::VectorXd& den);
 
 //! deg den - deg num of c^T (sI - A)^{-1} b.
-inline Eigen::Index relative_degree(const StateSpace& ss) {
-  Eigen::VectorXd num, den;
-  transfer_function(ss.A, ss.b, ss.c, num, den);
-  if (num.size() == 1 && num(0) == 0.0) return -1;  // zero transfer function
-  return (den.size() - 1) - (num.size() - 1);
-}
+Eigen::Index relative_degree(const StateSpace& ss);
+
+//! SPR test margins: the leading and constant coefficients of P(w) must exceed this
+//! times its largest coefficient; a root of P counts as real when its imaginary part
+//! is within the second times (1 + |root|).
+inline constexpr double spr_coefficient_tolerance = 1e-12;
+inline constexpr double spr_real_root_tolerance = 1e-9;
 
 //! Strictly positive real, for a strictly proper num/den of relative degree one:
 //! den Hurwitz, high-frequency gain > 0, and Re W(jw) > 0 for all w with
 //! w^2 Re W(jw) bounded away from 0 as w grows. Re W(jw) has the sign of
 //! P(w^2) = Re[num(jw) den(-jw)], a polynomial in w^2 checked for roots on [0, inf).
-inline bool strictly_positive_real(Eigen::VectorXd num, Eigen::VectorXd den, std::string* why) {
-  auto fail = [&](const char* reason) {
-    if (why) *why = reason;
-    return false;
-  };
-  num = poly::trim(num);
-  den = poly::trim(den);
-  if (den.size() - num.size() != 1) return fail("relative degree is not one");
-  if (!poly::hurwitz(den)) return fail("the denominator is not Hurwitz");
-  if (num(0) / den(0) <= 0.0) return fail("the high-frequency gain is not positive");
-  const Eigen::VectorXd R = poly::multiply(num, poly::mirror(den));
-  const Eigen::Index deg = R.size() - 1;
-  // Coefficients of P(w), w = omega^2, highest power first.
-  const Eigen::Index m = deg / 2;
-  Eigen::VectorXd P(m + 1);
-  for (Eigen::Index k = 0; k <= m; ++k) {
-    const Eigen::Index power = 2 * (m - k);             // power of s in R
-    const double coeff = R(deg - power);
-    P(k) = ((m - k) % 2 == 0) ? coeff : -coeff;         // (j omega)^{2i} = (-w)^i
-  }
-  const double scale = P.cwiseAbs().maxCoeff();
-  if (!(P(0) > 1e-12 * scale)) return fail("Re W(jw) does not stay positive as w -> infinity");
-  if (!(P(m) > 1e-12 * scale)) return fail("Re W(0) is not positive");
-  const Eigen::VectorXcd r = poly::roots(P);
-  for (Eigen::Index i = 0; i < r.size(); ++i) {
-    if (std::abs(r(i).imag()) <= 1e-9 * (1.0 + std::abs(r(i))) && r(i).real() >= 0.0) {
-      return fail("Re W(jw) changes sign or touches zero at some frequency");
-    }
-  }
-  return true;
-}
+bool strictly_positive_real(Eigen::VectorXd num, Eigen::VectorXd den, std::string* why);
 
 }  // namespace tmrac

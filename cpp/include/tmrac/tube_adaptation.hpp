@@ -3,7 +3,7 @@
 // feedback) compute theta, u_c, u_a, u; then advance theta_I and theta_c.
 #pragma once
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
 #include <algorithm>
 #include <cmath>

@@ -1,0 +1,50 @@
+#include "tmrac/simulate.hpp"
+
+namespace tmrac {
+namespace detail {
+
+void check_options(const SimulationOptions& o) {
+  if (o.record_every < 1) {
+    throw InvalidParameter("record_every", "must be >= 1, got " + std::to_string(o.record_every));
+  }
+  if (std::isnan(o.max_abs) || !(o.max_abs > 0.0)) {
+    throw InvalidParameter("max_abs",
+                           "must be > 0 (inf for no limit), got " + check::num(o.max_abs));
+  }
+}
+
+void throw_diverged(Eigen::Index k, StepStatus status, const SimulationOptions& o) {
+  if (status != StepStatus::ok) throw SimulationError(k, "the closed loop diverged: non-finite u");
+  throw SimulationError(k, "the closed loop left |u| <= max_abs = " + check::num(o.max_abs));
+}
+
+void throw_bad_sample(Eigen::Index k, bool finite, const char* what, double max_abs) {
+  if (!finite) throw SimulationError(k, std::string("the closed loop diverged: non-finite ") + what);
+  throw SimulationError(k, std::string("the closed loop left |") + what + "| <= max_abs = " +
+                               check::num(max_abs));
+}
+
+bool check_run_inputs(bool tube_enabled, const Eigen::Ref<const Eigen::VectorXd>& r,
+                      const Eigen::Ref<const Eigen::VectorXd>& lower,
+                      const Eigen::Ref<const Eigen::VectorXd>& upper,
+                      const Eigen::Ref<const Eigen::VectorXd>& d) {
+  const Eigen::Index steps = r.size();
+  check::finite(r, "r");
+  const bool banded = lower.size() != 0 || upper.size() != 0;
+  if (banded) {
+    if (!tube_enabled) {
+      throw InvalidParameter("tube", "a per-step band was given to a classical controller");
+    }
+    check::shape(lower, steps, 1, "tube lower");
+    check::shape(upper, steps, 1, "tube upper");
+    for (Eigen::Index k = 0; k < steps; ++k) check::band(lower(k), upper(k), "tube");
+  }
+  if (d.size() != 0) {
+    check::shape(d, steps, 1, "d");
+    check::finite(d, "d");
+  }
+  return banded;
+}
+
+}  // namespace detail
+}  // namespace tmrac
