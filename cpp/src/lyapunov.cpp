@@ -1,26 +1,34 @@
 #include "tmrac/lyapunov.hpp"
 
-#include <Eigen/LU>
+#include <Eigen/Eigenvalues>
+
+#include <complex>
 
 namespace tmrac {
 
+// Bartels-Stewart on the complex Schur form A = U T U^H (A real, so A^T = U T^H U^H):
+// with P = U X U^H the equation becomes T^H X + X T = -U^H Q U, solved one column
+// of X at a time by forward substitution, the lower-triangular system
+// (T^H + t_jj I) x_j = c_j - sum_{k<j} t_kj x_k. Its diagonal conj(t_ii) + t_jj has
+// real part < 0 for a Hurwitz A, so every system is nonsingular.
 Eigen::MatrixXd solve_lyapunov(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Q) {
   check::hurwitz(A, "A_r");
   check::shape(Q, A.rows(), A.cols(), "Q");
   check::positive_definite(Q, "Q");
   const Eigen::Index n = A.rows();
-  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(n, n);
-  const Eigen::MatrixXd At = A.transpose();
-  Eigen::MatrixXd K(n * n, n * n);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    for (Eigen::Index j = 0; j < n; ++j) {
-      // Block (i, j) of I ⊗ A^T + A^T ⊗ I.
-      K.block(i * n, j * n, n, n) = I(i, j) * At + At(i, j) * I;
-    }
+  using Complex = std::complex<double>;
+  const Eigen::ComplexSchur<Eigen::MatrixXd> schur(A);
+  const Eigen::MatrixXcd& U = schur.matrixU();
+  const Eigen::MatrixXcd& T = schur.matrixT();
+  Eigen::MatrixXcd X = -(U.adjoint() * Q.cast<Complex>() * U);  // right-hand side, then X
+  Eigen::MatrixXcd L = T.adjoint();                              // lower triangular
+  const Eigen::VectorXcd diag = L.diagonal();
+  for (Eigen::Index j = 0; j < n; ++j) {
+    if (j > 0) X.col(j).noalias() -= X.leftCols(j) * T.col(j).head(j);
+    L.diagonal() = diag.array() + T(j, j);
+    L.triangularView<Eigen::Lower>().solveInPlace(X.col(j));
   }
-  const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(Q.data(), n * n);
-  const Eigen::VectorXd p = K.fullPivLu().solve(-q);
-  Eigen::MatrixXd P = Eigen::Map<const Eigen::MatrixXd>(p.data(), n, n);
+  const Eigen::MatrixXd P = (U * X * U.adjoint()).real();
   return 0.5 * (P + P.transpose());
 }
 

@@ -2,6 +2,8 @@
 
 #include <Eigen/Eigenvalues>
 
+#include <cmath>
+
 #include "test_support.hpp"
 
 using Eigen::MatrixXd;
@@ -56,4 +58,33 @@ TEST_CASE("solve_lyapunov: rejects non-Hurwitz A and non-SPD Q") {
   CHECK(parameter_of([&] { tmrac::solve_lyapunov(I, I); }) == "A_r");
   CHECK(parameter_of([&] { tmrac::solve_lyapunov(-I, -I); }) == "Q");
   CHECK(parameter_of([&] { tmrac::solve_lyapunov(-I, MatrixXd::Identity(3, 3)); }) == "Q");
+}
+
+TEST_CASE("solve_lyapunov: large orders, residual and definiteness (O(n^3) Bartels-Stewart)") {
+  // Order 200 was out of reach of the former n^2 x n^2 Kronecker solve (22 GB).
+  std::mt19937_64 rng(18);
+  for (Eigen::Index n : {20, 60, 200}) {
+    const MatrixXd A = tt::random_hurwitz(rng, n) / std::sqrt(double(n));
+    const MatrixXd Q = tt::random_spd(rng, n);
+    const MatrixXd P = tmrac::solve_lyapunov(A, Q);
+    INFO("n = " << n);
+    const double residual = (A.transpose() * P + P * A + Q).norm() / Q.norm();
+    CHECK(residual < 1e-10);
+    CHECK((P - P.transpose()).norm() == 0.0);
+    const Eigen::SelfAdjointEigenSolver<MatrixXd> eig(P);
+    CHECK(eig.eigenvalues().minCoeff() > 0.0);
+  }
+}
+
+TEST_CASE("state feedback of order 200 builds (issue #18: OOM-killed before)") {
+  const Eigen::Index n = 200;
+  MatrixXd A = -2.0 * MatrixXd::Identity(n, n);
+  A.diagonal(1).setConstant(1.0);  // a chain of first-order lags, Hurwitz
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
+  b(n - 1) = 1.0;
+  tmrac::StateFeedbackParameters p;
+  p.gamma_i = MatrixXd::Identity(n + 1, n + 1);
+  const tmrac::StateFeedbackTMRAC<> ctrl(tmrac::ReferenceModel(A, b), p);
+  const MatrixXd& P = ctrl.P();
+  CHECK((A.transpose() * P + P * A + MatrixXd::Identity(n, n)).norm() < 1e-10 * std::sqrt(double(n)));
 }
