@@ -22,6 +22,7 @@ void eigen_assert_failed(const char* expr, const char* file, int line) noexcept;
 
 #include <limits>
 #include <string>
+#include <utility>
 
 #include "test_support.hpp"
 
@@ -197,6 +198,187 @@ void bad_samples(const tt::Case& c) {
   CHECK(twin_differs == 0);
 }
 
+//! One configuration of the adaptation: a name and the change from the defaults.
+struct Option {
+  const char* name;
+  void (*apply)(tmrac::AdaptationParameters& p, Eigen::Index m);
+};
+
+//! Every option of AdaptationParameters that changes what a step runs.
+const Option kOptions[] = {
+    {"default", [](tmrac::AdaptationParameters&, Eigen::Index) {}},
+    {"sigma", [](tmrac::AdaptationParameters& p, Eigen::Index) { p.robust.sigma = 0.1; }},
+    {"switching sigma",
+     [](tmrac::AdaptationParameters& p, Eigen::Index) {
+       p.robust.sigma0 = 0.5;
+       p.robust.M0 = 0.5;  // small: active in the run
+     }},
+    {"e-modification", [](tmrac::AdaptationParameters& p, Eigen::Index) { p.robust.nu = 0.2; }},
+    {"dead zone", [](tmrac::AdaptationParameters& p, Eigen::Index) { p.robust.dead_zone = 0.02; }},
+    {"ball", [](tmrac::AdaptationParameters& p, Eigen::Index) {
+       p.theta0.resize(0);
+       p.robust.ball_radius = 1.5;
+     }},
+    {"box",
+     [](tmrac::AdaptationParameters& p, Eigen::Index m) {
+       p.theta0.resize(0);
+       p.robust.box_lower = VectorXd::Constant(m, -1.0);
+       p.robust.box_upper = VectorXd::Constant(m, 1.0);
+     }},
+    {"u_max with hedging",
+     [](tmrac::AdaptationParameters& p, Eigen::Index) {
+       p.u_max = 1.0;
+       p.hedge = true;
+     }},
+    {"u_max without hedging",
+     [](tmrac::AdaptationParameters& p, Eigen::Index) {
+       p.u_max = 1.0;
+       p.hedge = false;
+     }},
+    {"parametrization 2", [](tmrac::AdaptationParameters& p, Eigen::Index) { p.parametrization = 2; }},
+    {"classical (tube off)", [](tmrac::AdaptationParameters& p, Eigen::Index) { p.tube = false; }},
+    {"all robust options and a limit",
+     [](tmrac::AdaptationParameters& p, Eigen::Index m) {
+       p.theta0.resize(0);
+       p.robust.sigma = 0.05;
+       p.robust.sigma0 = 0.5;
+       p.robust.M0 = 0.5;
+       p.robust.nu = 0.1;
+       p.robust.dead_zone = 0.01;
+       p.robust.ball_radius = 3.0;
+       p.robust.box_lower = VectorXd::Constant(m, -2.0);
+       p.robust.box_upper = VectorXd::Constant(m, 2.0);
+       p.u_max = 1.5;
+     }},
+};
+
+//! Counts of what went wrong in a run (all must stay zero).
+struct Faults {
+  int not_ok = 0, bad_status = 0, states_changed = 0, u_changed = 0, refused_accepted = 0;
+};
+
+void check_faults(const Faults& f, double sum) {
+  CHECK_NO_ALLOCATION();
+  CHECK(f.not_ok == 0);
+  CHECK(f.bad_status == 0);
+  CHECK(f.states_changed == 0);
+  CHECK(f.u_changed == 0);
+  CHECK(f.refused_accepted == 0);
+  CHECK(std::isfinite(sum));
+}
+
+//! State feedback in one configuration: steps with band moves and resets, and every
+//! 7th step a bad sample (NaN in x, then NaN r) that must change no state.
+template <int N>
+void state_feedback_option(const tt::Case& c, const Option& option) {
+  using Ctrl = tmrac::StateFeedbackTMRAC<N>;
+  tt::Case cc = c;
+  option.apply(cc.p, c.A_r.rows() + 1);
+  Ctrl ctrl(tmrac::ReferenceModel(cc.A_r, cc.b_r), cc.p);
+  tmrac::LinearPlant<N> plant(cc.A, cc.b, cc.p.dt);
+  static_assert(noexcept(ctrl.step(plant.state(), 1.0)), "step must be noexcept");
+  static_assert(noexcept(ctrl.reset()), "reset must be noexcept");
+  static_assert(noexcept(ctrl.set_band(0.0, 1.0)), "set_band must be noexcept");
+  const Eigen::Index n = ctrl.order();
+  typename Ctrl::Regressor theta_i = ctrl.theta_i_state();
+  typename Ctrl::State xr = ctrl.xr_state(), x_bad = plant.state();
+  Faults f;
+  double sum = 0.0;
+
+  nm::begin();
+  for (int k = 0; k < 2000; ++k) {
+    if (k == 1500) {
+      ctrl.reset();
+      plant.reset();
+    }
+    if (k % 50 == 0) {
+      ctrl.set_band(-1.0 + 0.001 * (k % 200), 0.5);
+      f.refused_accepted += ctrl.set_band(1.0, -1.0) + ctrl.set_band(kNaN, 1.0);
+    }
+    const double r = tt::reference(k * cc.p.dt, n == 1 ? 3.0 : 1.0);
+    const double u = ctrl.step(plant.state(), r);
+    f.not_ok += ctrl.status() != tmrac::StepStatus::ok;
+    if (k % 7 == 0) {
+      theta_i = ctrl.theta_i_state();
+      xr = ctrl.xr_state();
+      const double theta_c = ctrl.theta_c_state();
+      x_bad = plant.state();
+      x_bad(k % n) = kNaN;
+      double bad_u = ctrl.step(x_bad, r);
+      f.u_changed += !tt::bitwise_equal(bad_u, u);
+      f.bad_status += ctrl.status() != tmrac::StepStatus::invalid_input;
+      bad_u = ctrl.step(plant.state(), kNaN);
+      f.u_changed += !tt::bitwise_equal(bad_u, u);
+      f.bad_status += ctrl.status() != tmrac::StepStatus::invalid_input;
+      f.states_changed += !tt::bitwise_equal(ctrl.theta_i_state(), theta_i) +
+                          !tt::bitwise_equal(ctrl.xr_state(), xr) +
+                          !tt::bitwise_equal(ctrl.theta_c_state(), theta_c);
+    }
+    sum += u + ctrl.theta().sum() + ctrl.omega().sum() + ctrl.u_command() + ctrl.hedge();
+    plant.advance(u, 0.01);
+  }
+  nm::end();
+  check_faults(f, sum);
+  sink += sum;
+}
+
+//! Output feedback in one configuration, as state_feedback_option.
+template <int N, int NR>
+void output_feedback_option(const Option& option) {
+  using Ctrl = tmrac::OutputFeedbackTMRAC<N, NR>;
+  tt::OutputFeedbackCase c = tt::output_feedback2();
+  option.apply(c.p, 4);
+  const tmrac::ReferenceModel model(c.reference.A, c.reference.b, c.reference.c);
+  Ctrl ctrl(model, 2, c.p);
+  tmrac::LinearPlant<> plant(c.plant.A, c.plant.b, c.p.dt, VectorXd(), c.plant.c);
+  static_assert(noexcept(ctrl.step(1.0, 1.0)), "step must be noexcept");
+  static_assert(noexcept(ctrl.reset()), "reset must be noexcept");
+  static_assert(noexcept(ctrl.set_band(0.0, 1.0)), "set_band must be noexcept");
+  typename Ctrl::Regressor theta_i = ctrl.theta_i_state();
+  typename Ctrl::ReferenceState xr = ctrl.xr_state();
+  typename Ctrl::FilterState x1 = ctrl.x1_state(), x2 = ctrl.x2_state();
+  Faults f;
+  double sum = 0.0;
+
+  nm::begin();
+  for (int k = 0; k < 2000; ++k) {
+    if (k == 1500) {
+      ctrl.reset();
+      plant.reset();
+    }
+    if (k % 50 == 0) {
+      ctrl.set_band(-1.0 + 0.001 * (k % 200), 0.5);
+      f.refused_accepted += ctrl.set_band(1.0, -1.0) + ctrl.set_band(kNaN, 1.0);
+    }
+    const double r = tt::reference(k * c.p.dt, 1.0);
+    const double y = plant.output();
+    const double u = ctrl.step(y, r);
+    f.not_ok += ctrl.status() != tmrac::StepStatus::ok;
+    if (k % 7 == 0) {
+      theta_i = ctrl.theta_i_state();
+      xr = ctrl.xr_state();
+      x1 = ctrl.x1_state();
+      x2 = ctrl.x2_state();
+      const double theta_c = ctrl.theta_c_state();
+      for (const auto& [yb, rb] : {std::pair{kNaN, r}, std::pair{y, kInf}}) {
+        const double bad_u = ctrl.step(yb, rb);
+        f.u_changed += !tt::bitwise_equal(bad_u, u);
+        f.bad_status += ctrl.status() != tmrac::StepStatus::invalid_input;
+      }
+      f.states_changed += !tt::bitwise_equal(ctrl.theta_i_state(), theta_i) +
+                          !tt::bitwise_equal(ctrl.xr_state(), xr) +
+                          !tt::bitwise_equal(ctrl.x1_state(), x1) +
+                          !tt::bitwise_equal(ctrl.x2_state(), x2) +
+                          !tt::bitwise_equal(ctrl.theta_c_state(), theta_c);
+    }
+    sum += u + ctrl.theta().sum() + ctrl.omega().sum() + ctrl.u_command() + ctrl.hedge();
+    plant.advance(u, 0.01);
+  }
+  nm::end();
+  check_faults(f, sum);
+  sink += sum;
+}
+
 }  // namespace
 
 TEST_CASE("no-malloc: the detector itself catches an allocation") {
@@ -232,4 +414,23 @@ TEST_CASE("no-malloc: a bad sample or output changes nothing and returns the las
   bad_samples<Eigen::Dynamic>(tt::three_state());
   bad_samples<1>(tt::example1());
   bad_samples<3>(tt::three_state());
+}
+
+TEST_CASE("no-malloc: state feedback in every configuration, fixed and dynamic size") {
+  const tt::Case c1 = tt::example1(), c3 = tt::three_state();
+  for (const Option& option : kOptions) {
+    INFO("option: " << std::string(option.name));
+    state_feedback_option<1>(c1, option);
+    state_feedback_option<Eigen::Dynamic>(c1, option);
+    state_feedback_option<3>(c3, option);
+    state_feedback_option<Eigen::Dynamic>(c3, option);
+  }
+}
+
+TEST_CASE("no-malloc: output feedback in every configuration, fixed and dynamic size") {
+  for (const Option& option : kOptions) {
+    INFO("option: " << std::string(option.name));
+    output_feedback_option<2, 1>(option);
+    output_feedback_option<Eigen::Dynamic, Eigen::Dynamic>(option);
+  }
 }
