@@ -108,13 +108,6 @@ void transfer_function(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
   num = poly::trim(num);
 }
 
-Eigen::Index relative_degree(const StateSpace& ss) {
-  Eigen::VectorXd num, den;
-  transfer_function(ss.A, ss.b, ss.c, num, den);
-  if (num.size() == 1 && num(0) == 0.0) return -1;  // zero transfer function
-  return (den.size() - 1) - (num.size() - 1);
-}
-
 bool strictly_positive_real(Eigen::VectorXd num, Eigen::VectorXd den, std::string* why) {
   auto fail = [&](const char* reason) {
     if (why) *why = reason;

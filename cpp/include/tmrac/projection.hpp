@@ -30,8 +30,6 @@ class CorrectionGain {
     return sign_ > 0 ? std::max(theta_c, edge_) : std::min(theta_c, edge_);
   }
 
-  bool feasible(double theta_c) const noexcept { return sign_ * (1.0 + theta_c) >= eps_; }
-
   //! theta_c <- Pi(theta_c - h s gamma_c S u_c).
   void advance(double S, double uc) noexcept { theta_c_ = project(theta_c_ - step_gain_ * S * uc); }
 

@@ -57,9 +57,6 @@ inline constexpr double numerator_cancellation_tolerance = 1e-12;
 void transfer_function(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
                        const Eigen::VectorXd& c, Eigen::VectorXd& num, Eigen::VectorXd& den);
 
-//! deg den - deg num of c^T (sI - A)^{-1} b.
-Eigen::Index relative_degree(const StateSpace& ss);
-
 //! SPR test margins: the leading and constant coefficients of P(w) must exceed this
 //! times its largest coefficient; a root of P counts as real when its imaginary part
 //! is within the second times (1 + |root|).
