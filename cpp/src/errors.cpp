@@ -83,9 +83,11 @@ void positive_semidefinite(const Eigen::MatrixXd& m, const char* name) {
   }
 }
 
-double spectral_abscissa(const Eigen::MatrixXd& m) {
-  return Eigen::EigenSolver<Eigen::MatrixXd>(m, false).eigenvalues().real().maxCoeff();
+Eigen::VectorXcd eigenvalues(const Eigen::MatrixXd& m) {
+  return Eigen::EigenSolver<Eigen::MatrixXd>(m, false).eigenvalues();
 }
+
+double spectral_abscissa(const Eigen::MatrixXd& m) { return eigenvalues(m).real().maxCoeff(); }
 
 void hurwitz(const Eigen::MatrixXd& m, const char* name) {
   square(m, name);

@@ -1,7 +1,5 @@
 #include "tmrac/transfer_function.hpp"
 
-#include <Eigen/Eigenvalues>
-
 #include <algorithm>
 #include <cmath>
 #include <complex>
@@ -22,7 +20,7 @@ Eigen::VectorXcd roots(const Eigen::VectorXd& coefficients) {
   Eigen::MatrixXd C = Eigen::MatrixXd::Zero(n, n);
   C.row(0) = -p.tail(n).transpose() / p(0);
   C.bottomLeftCorner(n - 1, n - 1).setIdentity();
-  return Eigen::EigenSolver<Eigen::MatrixXd>(C, false).eigenvalues();
+  return check::eigenvalues(C);
 }
 
 Eigen::VectorXd from_roots(const Eigen::VectorXcd& r) {
@@ -35,7 +33,7 @@ Eigen::VectorXd from_roots(const Eigen::VectorXcd& r) {
 }
 
 Eigen::VectorXd characteristic(const Eigen::MatrixXd& A) {
-  return from_roots(Eigen::EigenSolver<Eigen::MatrixXd>(A, false).eigenvalues());
+  return from_roots(check::eigenvalues(A));
 }
 
 Eigen::VectorXd multiply(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {

@@ -27,9 +27,14 @@ function(tmrac_add_test_target name)
   endif()
 endfunction()
 
+# doctest's main, compiled once for both executables that use it.
+add_library(tmrac_doctest_main OBJECT test_main.cpp)
+target_link_libraries(tmrac_doctest_main PRIVATE doctest::doctest)
+target_compile_features(tmrac_doctest_main PRIVATE cxx_std_17)
+
 tmrac_add_test_target(
   tmrac_tests
-  test_main.cpp
+  $<TARGET_OBJECTS:tmrac_doctest_main>
   test_lyapunov.cpp
   test_zoh.cpp
   test_adaptive_law.cpp
@@ -59,6 +64,6 @@ endforeach()
 
 # 1e8 steps per controller (about 12 s; TMRAC_SOAK_STEPS overrides): run in the
 # optimised build, skipped under the sanitizers (ctest -LE soak) where it would take minutes.
-tmrac_add_test_target(tmrac_soak test_main.cpp test_soak.cpp)
+tmrac_add_test_target(tmrac_soak $<TARGET_OBJECTS:tmrac_doctest_main> test_soak.cpp)
 add_test(NAME soak COMMAND tmrac_soak)
 set_tests_properties(soak PROPERTIES LABELS soak TIMEOUT 600)

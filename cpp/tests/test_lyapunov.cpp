@@ -1,7 +1,5 @@
 #include <doctest/doctest.h>
 
-#include <Eigen/Eigenvalues>
-
 #include <cmath>
 
 #include "test_support.hpp"
@@ -21,8 +19,7 @@ TEST_CASE("solve_lyapunov: residual and definiteness on random Hurwitz A, sizes 
       const double residual = (A.transpose() * P + P * A + Q).norm() / Q.norm();
       CHECK(residual < 1e-10);
       CHECK((P - P.transpose()).norm() <= 1e-12 * P.norm());
-      const Eigen::SelfAdjointEigenSolver<MatrixXd> eig(P);
-      CHECK(eig.eigenvalues().minCoeff() > 0.0);
+      CHECK(tmrac::check::min_eigenvalue(P) > 0.0);
     }
   }
 }
@@ -71,8 +68,7 @@ TEST_CASE("solve_lyapunov: large orders, residual and definiteness (O(n^3) Barte
     const double residual = (A.transpose() * P + P * A + Q).norm() / Q.norm();
     CHECK(residual < 1e-10);
     CHECK((P - P.transpose()).norm() == 0.0);
-    const Eigen::SelfAdjointEigenSolver<MatrixXd> eig(P);
-    CHECK(eig.eigenvalues().minCoeff() > 0.0);
+    CHECK(tmrac::check::min_eigenvalue(P) > 0.0);
   }
 }
 

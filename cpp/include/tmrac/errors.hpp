@@ -68,6 +68,9 @@ double min_eigenvalue(const Eigen::MatrixXd& m);
 void positive_definite(const Eigen::MatrixXd& m, const char* name);
 void positive_semidefinite(const Eigen::MatrixXd& m, const char* name);
 
+//! Eigenvalues of a real square matrix (the one place EigenSolver is instantiated).
+Eigen::VectorXcd eigenvalues(const Eigen::MatrixXd& m);
+
 //! Largest real part of the eigenvalues.
 double spectral_abscissa(const Eigen::MatrixXd& m);
 
