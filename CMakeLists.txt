@@ -65,6 +65,7 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   if(TMRAC_SANITIZE)  # the tests' build: the library under the sanitizers too
     target_compile_options(tmrac PRIVATE -fsanitize=address,undefined
                                          -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+    target_link_options(tmrac INTERFACE -fsanitize=address,undefined)
   endif()
 endif()
 

@@ -47,8 +47,11 @@ cmake_tests() {  # build dir, ctest arguments, targets, then CMake arguments
 stage "C++ tests, Release (build and run, with the soak)"
 cmake_tests build/cpp "" all -DCMAKE_BUILD_TYPE=Release
 stage "C++ tests, Debug under AddressSanitizer + UBSan (build and run, no soak)"
-cmake_tests build/cpp-sanitize "-LE soak" "tmrac_tests tmrac_no_malloc_tests example_embed_loop" \
-  -DCMAKE_BUILD_TYPE=Debug -DTMRAC_SANITIZE=ON
+# -g1: line tables are all a sanitizer report needs, and the build is a fifth faster.
+# The soak and the two order-200 cases (tens of seconds unoptimised) run in Release only.
+cmake_tests build/cpp-sanitize "-LE soak -E large.order" \
+  "tmrac_tests tmrac_no_malloc_tests example_embed_loop" \
+  -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-g1 -DTMRAC_SANITIZE=ON
 
 # The installed package: a separate project finds it with find_package(tmrac) and runs.
 stage "installed C++ package: find_package(tmrac) from examples/cpp/consumer"

@@ -57,7 +57,7 @@ TEST_CASE("solve_lyapunov: rejects non-Hurwitz A and non-SPD Q") {
   CHECK(parameter_of([&] { tmrac::solve_lyapunov(-I, MatrixXd::Identity(3, 3)); }) == "Q");
 }
 
-TEST_CASE("solve_lyapunov: large orders, residual and definiteness (O(n^3) Bartels-Stewart)") {
+TEST_CASE("large order: solve_lyapunov residual and definiteness up to order 200 (O(n^3) Bartels-Stewart)") {
   // Order 200 was out of reach of the former n^2 x n^2 Kronecker solve (22 GB).
   std::mt19937_64 rng(18);
   for (Eigen::Index n : {20, 60, 200}) {
@@ -72,7 +72,7 @@ TEST_CASE("solve_lyapunov: large orders, residual and definiteness (O(n^3) Barte
   }
 }
 
-TEST_CASE("state feedback of order 200 builds (issue #18: OOM-killed before)") {
+TEST_CASE("large order: a state-feedback controller of order 200 builds (issue #18: OOM-killed before)") {
   const Eigen::Index n = 200;
   MatrixXd A = -2.0 * MatrixXd::Identity(n, n);
   A.diagonal(1).setConstant(1.0);  // a chain of first-order lags, Hurwitz
