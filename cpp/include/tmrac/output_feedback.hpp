@@ -2,7 +2,7 @@
 // degree one, one fixed step at a time in the order of SPEC §5.
 #pragma once
 
-#include <Eigen/Dense>
+#include <Eigen/Core>
 
 #include <cmath>
 #include <string>
@@ -25,54 +25,23 @@ struct OutputFeedbackParameters : AdaptationParameters {
 //! The filter realisation of H_f(s) = [s^{n-2}, ..., s, 1]^T / lambda(s):
 //! x' = Lambda x + e_1 v with Lambda the companion matrix of lambda, so the
 //! state itself is H_f[v] in that order.
-inline StateSpace filter_realization(const Eigen::VectorXd& lambda) {
-  const Eigen::Index m = lambda.size() - 1;
-  StateSpace ss;
-  ss.A = Eigen::MatrixXd::Zero(m, m);
-  ss.A.row(0) = -lambda.tail(m).transpose();
-  if (m > 1) ss.A.bottomLeftCorner(m - 1, m - 1).setIdentity();
-  ss.b = Eigen::VectorXd::Zero(m);
-  ss.b(0) = 1.0;
-  return ss;
-}
+StateSpace filter_realization(const Eigen::VectorXd& lambda);
 
 //! Throws unless W_r = c_r^T (sI - A_r)^{-1} b_r is of relative degree one and SPR.
-inline void check_output_reference(const ReferenceModel& reference) {
-  if (!reference.has_output()) {
-    throw InvalidParameter("c_r", "output feedback needs the reference model's output c_r");
-  }
-  Eigen::VectorXd num, den;
-  transfer_function(reference.A, reference.b, reference.c, num, den);
-  std::string why;
-  if (!strictly_positive_real(num, den, &why)) {
-    throw InvalidParameter("reference", "W_r(s) must be strictly positive real of relative "
-                                        "degree one: " + why);
-  }
-}
+void check_output_reference(const ReferenceModel& reference);
 
 //! Throws unless the plant c^T (sI - A)^{-1} b suits Theorem 2: relative
 //! degree one, minimum phase (unless allowed otherwise), and its
 //! high-frequency gain of sign s * sign(k_r).
-inline void check_output_plant(const StateSpace& plant, const ReferenceModel& reference, int sign,
-                               bool allow_nonminimum_phase) {
-  Eigen::VectorXd num, den;
-  transfer_function(plant.A, plant.b, plant.c, num, den);
-  if (num.size() == 1 && num(0) == 0.0) throw InvalidParameter("plant", "transfer function is zero");
-  const Eigen::Index rel = den.size() - num.size();
-  if (rel != 1) {
-    throw InvalidParameter("plant", "must have relative degree one, has " + std::to_string(rel));
-  }
-  if (!allow_nonminimum_phase && !poly::hurwitz(num)) {
-    throw InvalidParameter("plant", "is not minimum phase (a zero has Re >= 0); pass "
-                                    "allow_nonminimum_phase to run it anyway");
-  }
-  const double kp = plant.c.dot(plant.b);
-  const double kr = reference.c.dot(reference.b);
-  if ((kp / kr > 0.0 ? 1 : -1) != sign) {
-    throw InvalidParameter("sign", "is " + std::to_string(sign) + " but sign(k_p / k_r) of this "
-                                   "plant is " + std::to_string(-sign));
-  }
-}
+void check_output_plant(const StateSpace& plant, const ReferenceModel& reference, int sign,
+                        bool allow_nonminimum_phase);
+
+namespace detail {
+//! lambda for a plant of order n: [1] (or empty) for n = 1, else monic Hurwitz of degree n - 1.
+Eigen::VectorXd checked_lambda(const Eigen::VectorXd& lambda, Eigen::Index n);
+//! Throws unless order >= 1.
+Eigen::Index checked_output_order(Eigen::Index order);
+}  // namespace detail
 
 //! Plant order N and reference order NR fixed at compile time, or Eigen::Dynamic.
 //! The constructor validates and allocates (it throws InvalidParameter);
@@ -129,8 +98,31 @@ class OutputFeedbackTMRAC
   //! One controller step at t_k: reads y_k and r_k, returns u_k (held until
   //! the next step) and advances the reference model, the filters, theta_I
   //! and theta_c. A bad sample returns the last good u and changes no state.
-  double step(double y, double r) noexcept {
-    return core_.plain() ? step_as<true>(y, r) : step_as<false>(y, r);
+  TMRAC_HOT double step(double y, double r) noexcept {
+    if (!std::isfinite(y) || !std::isfinite(r)) {
+      status_ = StepStatus::invalid_input;
+      return u_;
+    }
+    yr_ = c_r_.dot(ref_.state());
+    e_ = y - yr_;
+    omega_(0) = y;
+    omega_.segment(1, n_ - 1) = filter_u_.state();
+    omega_.segment(n_, n_ - 1) = filter_y_.state();
+    omega_(2 * n_ - 1) = r;
+    const double u = core_.compute(omega_, e_);
+    if (!std::isfinite(u)) {
+      status_ = StepStatus::invalid_output;
+      return u_;
+    }
+    u_ = u;
+    ref_.advance(core_.reference_input(r));
+    if (n_ > 1) {
+      filter_u_.advance(u);
+      filter_y_.advance(y);
+    }
+    core_.advance();
+    status_ = StepStatus::ok;
+    return u_;
   }
 
   //! Back to the initial state given at construction (filters at zero).
@@ -198,56 +190,13 @@ class OutputFeedbackTMRAC
   const FilterState& x2_state() const noexcept { return filter_y_.state(); }
 
  private:
-  template <bool Plain>
-  double step_as(double y, double r) noexcept {
-    if (!std::isfinite(y) || !std::isfinite(r)) {
-      status_ = StepStatus::invalid_input;
-      return u_;
-    }
-    yr_ = c_r_.dot(ref_.state());
-    e_ = y - yr_;
-    omega_(0) = y;
-    omega_.segment(1, n_ - 1) = filter_u_.state();
-    omega_.segment(n_, n_ - 1) = filter_y_.state();
-    omega_(2 * n_ - 1) = r;
-    const double u = core_.template compute_as<Plain>(omega_, e_);
-    if (!std::isfinite(u)) {
-      status_ = StepStatus::invalid_output;
-      return u_;
-    }
-    u_ = u;
-    ref_.advance(core_.reference_input(r));
-    if (n_ > 1) {
-      filter_u_.advance(u);
-      filter_y_.advance(y);
-    }
-    core_.template advance_as<Plain>();
-    status_ = StepStatus::ok;
-    return u_;
-  }
-
   static Eigen::Index checked_order(Eigen::Index order) {
-    if (order < 1) throw InvalidParameter("order", "must be >= 1, got " + std::to_string(order));
-    check::order<N>(order, "order");
+    check::order<N>(detail::checked_output_order(order), "order");
     return order;
   }
 
   static Eigen::VectorXd checked_lambda(const Eigen::VectorXd& lambda, Eigen::Index n) {
-    if (n == 1) {
-      if (lambda.size() == 0 || (lambda.size() == 1 && lambda(0) == 1.0)) {
-        return Eigen::VectorXd::Ones(1);
-      }
-      throw InvalidParameter("lam", "must be empty or [1] for a first-order plant (no filters)");
-    }
-    check::finite(lambda, "lam");
-    if (lambda.size() != n) {
-      throw InvalidParameter("lam", "must have degree n - 1 = " + std::to_string(n - 1) +
-                                        " (" + std::to_string(n) + " coefficients), got " +
-                                        std::to_string(lambda.size()) + " coefficients");
-    }
-    if (lambda(0) != 1.0) throw InvalidParameter("lam", "must be monic (leading coefficient 1)");
-    if (!poly::hurwitz(lambda)) throw InvalidParameter("lam", "must be Hurwitz");
-    return lambda;
+    return detail::checked_lambda(lambda, n);
   }
 
   template <int, int>
