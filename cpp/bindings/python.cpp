@@ -1,20 +1,23 @@
-// The private module tmrac._core: the controllers at fixed sizes 1..8 (dynamic above), bound thinly.
+// The private module tmrac._core: the controllers held at fixed orders (dynamic above), bound thinly.
+// Python converts arguments and checks their shapes (tmrac/_params.py); C++ judges their values.
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
+#include <cstdint>
 #include <limits>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
-#include <vector>
 #include <type_traits>
 #include <utility>
 #include <variant>
+#include <vector>
 
 #include "tmrac/tmrac.hpp"
 
@@ -22,70 +25,40 @@ namespace py = pybind11;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 using CRefV = Eigen::Ref<const VectorXd>;
+using CRefRM = Eigen::Ref<const tmrac::RowMatrix>;
+constexpr int kDyn = Eigen::Dynamic;
 
 namespace {
 
 template <int N>
 using SFN = tmrac::StateFeedbackTMRAC<N>;
 template <int N>
-using OFN = tmrac::OutputFeedbackTMRAC<N, Eigen::Dynamic>;
-using SF = SFN<Eigen::Dynamic>;
-using OF = OFN<Eigen::Dynamic>;
+using OFN = tmrac::OutputFeedbackTMRAC<N, kDyn>;
 
-//! Calls f with std::integral_constant<int, N>: the fixed order for 1..8, else Eigen::Dynamic.
-template <class F>
-decltype(auto) with_order(Eigen::Index n, F&& f) {
-  switch (n) {
-    case 1: return f(std::integral_constant<int, 1>{});
-    case 2: return f(std::integral_constant<int, 2>{});
-    case 3: return f(std::integral_constant<int, 3>{});
-    case 4: return f(std::integral_constant<int, 4>{});
-    case 5: return f(std::integral_constant<int, 5>{});
-    case 6: return f(std::integral_constant<int, 6>{});
-    case 7: return f(std::integral_constant<int, 7>{});
-    case 8: return f(std::integral_constant<int, 8>{});
-    default: return f(std::integral_constant<int, Eigen::Dynamic>{});
-  }
-}
-
-//! The compile-time order of a controller type.
-template <class>
-struct order_of;
-template <int N>
-struct order_of<SFN<N>> : std::integral_constant<int, N> {};
-template <int N, int NR>
-struct order_of<tmrac::OutputFeedbackTMRAC<N, NR>> : std::integral_constant<int, N> {};
-
-//! A controller held at its fixed order (1..8), or at Eigen::Dynamic above
-//! that, so every call from Python (step, simulate) runs fixed-size code.
-template <template <int> class C>
+//! A controller held at its fixed order when it is one of Orders, else at
+//! Eigen::Dynamic, so every call from Python (step, simulate) runs fixed-size code.
+template <template <int> class C, int... Orders>
 struct Held {
-  using Variant = std::variant<C<1>, C<2>, C<3>, C<4>, C<5>, C<6>, C<7>, C<8>, C<Eigen::Dynamic>>;
-  Variant v;
+  std::variant<C<kDyn>, C<Orders>...> v;
 
-  explicit Held(C<Eigen::Dynamic>&& dyn) : v(fixed(std::move(dyn))) {}
-
+  explicit Held(C<kDyn>&& dyn) : v(std::move(dyn)) {
+    const Eigen::Index n = std::get<0>(v).order();
+    ((n == Orders ? (void)(v = C<Orders>(std::get<0>(v))) : (void)0), ...);
+  }
   template <class F>
   decltype(auto) visit(F&& f) { return std::visit(std::forward<F>(f), v); }
   template <class F>
   decltype(auto) visit(F&& f) const { return std::visit(std::forward<F>(f), v); }
   Eigen::Index order() const { return visit([](const auto& c) { return c.order(); }); }
   double dt() const { return visit([](const auto& c) { return c.dt(); }); }
-
- private:
-  static Variant fixed(C<Eigen::Dynamic>&& dyn) {
-    return with_order(dyn.order(), [&](auto order) {
-      constexpr int N = decltype(order)::value;
-      if constexpr (N == Eigen::Dynamic) {
-        return Variant(std::in_place_index<8>, std::move(dyn));
-      } else {
-        return Variant(std::in_place_index<N - 1>, dyn);
-      }
-    });
-  }
 };
-using HSF = Held<SFN>;
-using HOF = Held<OFN>;
+// Orders 1..4 cover the benchmark's problems; above them the step's cost is the
+// arithmetic, which fixed sizes do not shorten much (bench/README), and each order
+// bound costs wheel build time.
+using HSF = Held<SFN, 1, 2, 3, 4>;
+using HOF = Held<OFN, 1, 2, 3, 4>;
+template <class H>
+constexpr bool kSF = std::is_same_v<H, HSF>;
 
 //! A getter for a property: f(controller) on whichever order is held.
 template <class H, class F>
@@ -95,60 +68,46 @@ auto get(F f) {
 
 // ---- result arrays ----------------------------------------------------------------------------
 
-//! Keeps the memory of dropped result arrays for the next ones. A fresh
-//! array's pages fault in on first touch (with the kernel zeroing each), which
-//! costs more than recording into it; recycled memory is already mapped.
-//! Holds at most kMaxBytes; larger blocks go straight back to the allocator.
+//! Keeps the memory of dropped result arrays for the next ones: a fresh array's pages
+//! fault in on first touch (the kernel zeroing each), which costs more than recording
+//! into it. Holds at most kMaxBytes; larger blocks go straight back to the allocator.
 class ArrayPool {
  public:
   static constexpr std::size_t kMaxBytes = std::size_t{256} << 20;
-
   static ArrayPool& instance() {
     static ArrayPool* pool = new ArrayPool;  // never destroyed: capsules may outlive the module
     return *pool;
   }
-
   double* take(std::size_t count) {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      for (auto it = free_.begin(); it != free_.end(); ++it) {
-        if (it->count == count) {
-          double* p = it->data;
-          cached_ -= count;
-          free_.erase(it);
-          return p;
-        }
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (auto it = free_.begin(); it != free_.end(); ++it) {
+      if (it->second == count) {
+        double* p = it->first;
+        cached_ -= count;
+        free_.erase(it);
+        return p;
       }
     }
     return new double[count];  // every entry is written before the array is returned
   }
-
   void give(double* data, std::size_t count) {
     std::vector<double*> drop;
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      if (count * sizeof(double) > kMaxBytes) {
-        drop.push_back(data);
-      } else {
-        free_.push_back({data, count});
-        cached_ += count;
-        while (cached_ * sizeof(double) > kMaxBytes) {  // oldest first
-          drop.push_back(free_.front().data);
-          cached_ -= free_.front().count;
-          free_.erase(free_.begin());
-        }
+      free_.emplace_back(data, count);
+      cached_ += count;
+      while (cached_ * sizeof(double) > kMaxBytes) {  // oldest first
+        drop.push_back(free_.front().first);
+        cached_ -= free_.front().second;
+        free_.erase(free_.begin());
       }
     }
     for (double* p : drop) delete[] p;
   }
 
  private:
-  struct Block {
-    double* data;
-    std::size_t count;
-  };
   std::mutex mutex_;
-  std::vector<Block> free_;
+  std::vector<std::pair<double*, std::size_t>> free_;
   std::size_t cached_ = 0;  // doubles
 };
 
@@ -157,54 +116,116 @@ class ArrayPool {
 py::array_t<double> pooled(std::vector<py::ssize_t> shape) {
   std::size_t count = 1;
   for (auto d : shape) count *= static_cast<std::size_t>(d);
-  count = std::max<std::size_t>(count, 1);
-  struct Owned {
-    double* data;
-    std::size_t count;
-  };
-  auto* owned = new Owned{ArrayPool::instance().take(count), count};
+  auto* owned = new std::pair<double*, std::size_t>(nullptr, std::max<std::size_t>(count, 1));
+  owned->first = ArrayPool::instance().take(owned->second);
   py::capsule owner(owned, [](void* p) {
-    auto* o = static_cast<Owned*>(p);
-    ArrayPool::instance().give(o->data, o->count);
+    auto* o = static_cast<std::pair<double*, std::size_t>*>(p);
+    ArrayPool::instance().give(o->first, o->second);
     delete o;
   });
-  return py::array_t<double>(std::move(shape), owned->data, owner);
+  return py::array_t<double>(std::move(shape), owned->first, owner);
 }
 
 //! Marks a result array read-only once C++ has filled it: a result is the record of its run.
-py::array_t<double> read_only(py::array_t<double> a) {
-  py::detail::array_proxy(a.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+py::array read_only(py::array a) {
+  a.attr("setflags")(false);  // numpy's public call (pybind11 has none)
   return a;
 }
 
-//! The data of x if it is already a native, aligned, contiguous float64
-//! vector of length n (no conversion, no allocation), else nullptr.
+//! The data of x if it is already a native, aligned, contiguous float64 vector
+//! of length n (no conversion, no allocation), else nullptr.
 const double* float64_vector(py::handle x, Eigen::Index n) {
-  constexpr int kNotSwapped = 0x0200;  // NPY_ARRAY_NOTSWAPPED
-  constexpr int kFlags = py::detail::npy_api::NPY_ARRAY_C_CONTIGUOUS_ |
-                         py::detail::npy_api::NPY_ARRAY_ALIGNED_ | kNotSwapped;
-  if (!py::detail::npy_api::get().PyArray_Check_(x.ptr())) return nullptr;
-  const auto* a = py::detail::array_proxy(x.ptr());
-  if (a->nd != 1 || a->dimensions[0] != n || (a->flags & kFlags) != kFlags) return nullptr;
-  if (py::detail::array_descriptor_proxy(a->descr)->type_num != py::detail::npy_api::NPY_DOUBLE_) {
-    return nullptr;
-  }
-  return reinterpret_cast<const double*>(a->data);
+  using Native = py::array_t<double, py::array::c_style>;  // dtype equal to native float64
+  if (!Native::check_(x)) return nullptr;
+  const auto a = py::reinterpret_borrow<py::array>(x);
+  const auto* data = static_cast<const double*>(a.data());
+  const bool aligned = reinterpret_cast<std::uintptr_t>(data) % alignof(double) == 0;
+  return a.ndim() == 1 && a.shape(0) == n && aligned ? data : nullptr;
 }
 
-[[noreturn]] void bad_shape(const py::array& x, Eigen::Index n) {
-  std::string shape = "(";
-  for (py::ssize_t i = 0; i < x.ndim(); ++i) shape += (i ? ", " : "") + std::to_string(x.shape(i));
-  shape += x.ndim() == 1 ? ",)" : ")";
-  throw tmrac::InvalidParameter("x", "expected shape (" + std::to_string(n) + ",), got " + shape);
+// ---- the signal table -------------------------------------------------------------------------
+
+//! Width of a recorded signal: one column, n, n + 1, 2n or the plant's order.
+enum Width { kOne, kN, kN1, k2N, kPlant };
+struct Signal {
+  const char* name;
+  Width width;
+};
+//! The signals each record holds, in the order of its fields: the one table from which
+//! the records are built and that Python reads (STATE_FEEDBACK_SIGNALS, ...).
+template <class Rec>
+struct Signals;
+template <>
+struct Signals<tmrac::StateFeedbackRecord> {
+  static constexpr std::array<Signal, 12> table{{{"x", kN}, {"xr", kN}, {"e", kN},
+      {"xr_lower", kN}, {"xr_upper", kN}, {"omega", kN1}, {"theta", kN1}, {"u", kOne},
+      {"ua", kOne}, {"uc", kOne}, {"S", kOne}, {"theta_c", kOne}}};
+};
+template <>
+struct Signals<tmrac::OutputFeedbackRecord> {
+  static constexpr std::array<Signal, 12> table{{{"x", kPlant}, {"omega", k2N}, {"theta", k2N},
+      {"y", kOne}, {"yr", kOne}, {"e", kOne}, {"yr_lower", kOne}, {"yr_upper", kOne},
+      {"u", kOne}, {"ua", kOne}, {"uc", kOne}, {"theta_c", kOne}}};
+};
+template <class H>
+using RecordOf = std::conditional_t<kSF<H>, tmrac::StateFeedbackRecord, tmrac::OutputFeedbackRecord>;
+
+Eigen::Index width(Width w, Eigen::Index n, Eigen::Index n_plant) {
+  return w == kOne ? 1 : w == kN ? n : w == kN1 ? n + 1 : w == k2N ? 2 * n : n_plant;
 }
 
-//! Runs simulate() on the held controller, with the plant at the same fixed
-//! order when it has one (a plant with unmodelled dynamics stays dynamic).
+template <class Rec>
+py::tuple signal_names() {
+  py::tuple out(Signals<Rec>::table.size());
+  for (std::size_t k = 0; k < out.size(); ++k) out[k] = Signals<Rec>::table[k].name;
+  return out;
+}
+
+template <class Rec>
+std::size_t signal_index(const std::string& name) {
+  const auto& t = Signals<Rec>::table;
+  const auto it = std::find_if(t.begin(), t.end(), [&](const Signal& s) { return name == s.name; });
+  if (it == t.end()) throw tmrac::InvalidParameter("signals", "unknown signal '" + name + "'");
+  return static_cast<std::size_t>(it - t.begin());
+}
+
+//! A record whose field k maps ptr[k] (rows x its width), or is empty (not recorded) for nullptr.
+template <class Rec, std::size_t... K>
+Rec make_record(const std::array<double*, 12>& ptr, Eigen::Index rows, Eigen::Index n,
+                Eigen::Index n_plant, std::index_sequence<K...>) {
+  constexpr auto& t = Signals<Rec>::table;
+  auto field = [&](auto k) {
+    double* p = ptr[k];
+    const Eigen::Index r = p ? rows : 0;
+    if constexpr (t[k].width == kOne) {
+      return Eigen::Map<VectorXd>(p, r);
+    } else {
+      return Eigen::Map<tmrac::RowMatrix>(p, r, width(t[k].width, n, n_plant));
+    }
+  };
+  return Rec{field(std::integral_constant<std::size_t, K>{})...};
+}
+template <class Rec>
+Rec make_record(const std::array<double*, 12>& ptr, Eigen::Index rows, Eigen::Index n,
+                Eigen::Index n_plant) {
+  return make_record<Rec>(ptr, rows, n, n_plant, std::make_index_sequence<12>{});
+}
+
+// ---- simulation -------------------------------------------------------------------------------
+
+template <class>
+struct order_of;
+template <int N>
+struct order_of<SFN<N>> : std::integral_constant<int, N> {};
+template <int N>
+struct order_of<OFN<N>> : std::integral_constant<int, N> {};
+
+//! Runs simulate() on a controller, with the plant at the same fixed order
+//! when it has one (a plant with unmodelled dynamics stays dynamic).
 template <class Ctrl, class... Args>
-void run_on(Ctrl& ctrl, tmrac::LinearPlant<Eigen::Dynamic>& plant, Args&&... args) {
+void run_on(Ctrl& ctrl, tmrac::LinearPlant<kDyn>& plant, Args&&... args) {
   constexpr int N = order_of<Ctrl>::value;
-  if constexpr (N != Eigen::Dynamic) {
+  if constexpr (N != kDyn) {
     if (plant.order() == N) {
       tmrac::LinearPlant<N> fixed(plant);
       tmrac::simulate(fixed, ctrl, std::forward<Args>(args)...);
@@ -219,8 +240,16 @@ struct Progress {
   std::atomic<long long> steps{0};
 };
 
-tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs,
-                                 Progress* progress = nullptr) {
+//! What a run needs besides the controller and its signals.
+struct Run {
+  const MatrixXd& A;
+  const VectorXd &b, &c, &x0;
+  bool allow_nonminimum_phase;
+  tmrac::SimulationOptions opt;
+  const tmrac::StateSpace* modelled;
+};
+
+tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs, Progress* progress) {
   tmrac::SimulationOptions o;
   if (progress) o.progress = &progress->steps;
   o.record_every = record_every;
@@ -229,31 +258,43 @@ tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs,
   return o;
 }
 
-// ---- many runs across threads -------------------------------------------------
-
-using CRefRM = Eigen::Ref<const tmrac::RowMatrix>;
-
-//! The signals a record holds, in the order of its fields, with their widths.
-struct SignalSpec {
-  const char* name;
-  int width;  // 0: one column; 1: n; 2: n + 1; 3: 2n
-};
-const std::vector<SignalSpec> kStateFeedbackSignals = {
-    {"x", 1},  {"xr", 1}, {"e", 1},  {"xr_lower", 1}, {"xr_upper", 1}, {"omega", 2},
-    {"theta", 2}, {"u", 0}, {"ua", 0}, {"uc", 0}, {"S", 0}, {"theta_c", 0}};
-const std::vector<SignalSpec> kOutputFeedbackSignals = {
-    {"x", 1},  {"omega", 3}, {"theta", 3}, {"y", 0},  {"yr", 0}, {"e", 0},
-    {"yr_lower", 0}, {"yr_upper", 0}, {"u", 0}, {"ua", 0}, {"uc", 0}, {"theta_c", 0}};
-
-Eigen::Index width(int kind, Eigen::Index n) {
-  switch (kind) {
-    case 0: return 1;
-    case 1: return n;
-    case 2: return n + 1;
-    default: return 2 * n;
-  }
+template <class H>
+void run_held(H& held, const Run& p, const CRefV& r, const CRefV& lo, const CRefV& hi,
+              const CRefV& d, RecordOf<H>& rec) {
+  held.visit([&](auto& ctrl) {
+    if constexpr (kSF<H>) {
+      tmrac::LinearPlant<kDyn> plant(p.A, p.b, ctrl.dt(), p.x0);
+      run_on(ctrl, plant, r, lo, hi, d, rec, p.opt);
+    } else {
+      tmrac::LinearPlant<kDyn> plant(p.A, p.b, ctrl.dt(), p.x0, p.c);
+      run_on(ctrl, plant, r, lo, hi, d, rec, p.allow_nonminimum_phase, p.opt, p.modelled);
+    }
+  });
 }
 
+//! One run; returns the signals named (read-only pooled arrays).
+template <class H>
+py::dict simulate_one(H& held, Run p, const CRefV& r, const CRefV& lo, const CRefV& hi,
+                      const CRefV& d, const std::vector<std::string>& signals) {
+  using Rec = RecordOf<H>;
+  const Eigen::Index rows = tmrac::recorded_rows(r.size(), p.opt), n = held.order();
+  std::array<double*, 12> ptr{};
+  py::dict out;
+  for (const auto& name : signals) {
+    const std::size_t k = signal_index<Rec>(name);
+    if (ptr[k]) continue;
+    const Width w = Signals<Rec>::table[k].width;
+    auto a = w == kOne ? pooled({rows}) : pooled({rows, width(w, n, p.A.rows())});
+    ptr[k] = a.mutable_data();
+    out[Signals<Rec>::table[k].name] = read_only(std::move(a));
+  }
+  auto rec = make_record<Rec>(ptr, rows, n, p.A.rows());
+  py::gil_scoped_release release;
+  run_held(held, p, r, lo, hi, d, rec);
+  return out;
+}
+
+//! Many runs across threads; adds the per-case metrics to the signals named.
 template <class H>
 py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>& A,
                        const std::vector<VectorXd>& b, const std::vector<VectorXd>& c,
@@ -261,19 +302,18 @@ py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>
                        const CRefRM& upper, const CRefRM& d,
                        const std::vector<std::string>& signals, unsigned n_threads,
                        bool allow_nonminimum_phase, double max_abs) {
-  constexpr bool sf = std::is_same_v<H, HSF>;
-  const auto& specs = sf ? kStateFeedbackSignals : kOutputFeedbackSignals;
+  using Rec = RecordOf<H>;
+  constexpr auto& table = Signals<Rec>::table;
   const std::size_t cases = ctrls.size();
-  if (A.size() != cases || b.size() != cases || x0.size() != cases || (!sf && c.size() != cases)) {
+  if (A.size() != cases || b.size() != cases || x0.size() != cases || (!kSF<H> && c.size() != cases)) {
     throw tmrac::InvalidParameter("plants", "need one plant per controller");
   }
   // A signal is one row shared by all cases, or one row per case.
-  auto per_case = [&](const CRefRM& m, const char* name) {
-    if (m.rows() > 1 && static_cast<std::size_t>(m.rows()) != cases) {
+  for (auto [m, name] : {std::pair{&r, "r"}, {&lower, "tube lower"}, {&upper, "tube upper"}, {&d, "d"}}) {
+    if (m->rows() > 1 && static_cast<std::size_t>(m->rows()) != cases) {
       throw tmrac::InvalidParameter(name, "needs 1 or " + std::to_string(cases) + " rows");
     }
-  };
-  per_case(r, "r"), per_case(lower, "tube lower"), per_case(upper, "tube upper"), per_case(d, "d");
+  }
   for (std::size_t i = 0; i < cases; ++i) {
     for (std::size_t j = 0; j < i; ++j) {
       if (ctrls[i] == ctrls[j]) {
@@ -285,151 +325,58 @@ py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>
       throw tmrac::InvalidParameter("controllers", "all must have the same order");
     }
   }
-  const Eigen::Index steps = r.cols(), n = cases ? ctrls[0]->order() : 0;
-  const auto opt = options(1, max_abs);
-  auto index_of = [&](const char* name) {
-    return static_cast<std::size_t>(
-        std::find_if(specs.begin(), specs.end(),
-                     [&](const SignalSpec& sp) { return std::string(sp.name) == name; }) -
-        specs.begin());
-  };
+  const py::ssize_t steps = r.cols(), n = cases ? ctrls[0]->order() : 0, nc = cases;
+  const auto opt = options(1, max_abs, nullptr);
   // u and e feed the metrics, so they are recorded (into scratch) even when not kept.
-  const std::size_t k_u = index_of("u"), k_e = index_of("e");
-  std::vector<bool> wanted(specs.size(), false);
+  const std::size_t k_u = signal_index<Rec>("u"), k_e = signal_index<Rec>("e");
+  std::array<double*, 12> base{};
   py::dict out;
-  std::vector<double*> base(specs.size(), nullptr);
   for (const auto& name : signals) {
-    auto it = std::find_if(specs.begin(), specs.end(), [&](const SignalSpec& s) { return name == s.name; });
-    if (it == specs.end()) throw tmrac::InvalidParameter("signals", "unknown signal '" + name + "'");
-    const std::size_t k = it - specs.begin();
-    if (wanted[k]) continue;
-    wanted[k] = true;
-    const Eigen::Index w = width(it->width, n);
-    py::array_t<double> a = it->width == 0
-        ? pooled({static_cast<py::ssize_t>(cases), static_cast<py::ssize_t>(steps)})
-        : pooled({static_cast<py::ssize_t>(cases), static_cast<py::ssize_t>(steps),
-                  static_cast<py::ssize_t>(w)});
+    const std::size_t k = signal_index<Rec>(name);
+    if (base[k]) continue;
+    auto a = table[k].width == kOne ? pooled({nc, steps}) : pooled({nc, steps, width(table[k].width, n, n)});
     base[k] = a.mutable_data();
-    out[it->name] = a;
+    out[table[k].name] = a;
   }
-  py::array_t<double> effort(cases), peak(cases), final_e(cases), rms_e(cases);
-  double* m_effort = effort.mutable_data();
-  double* m_peak = peak.mutable_data();
-  double* m_final = final_e.mutable_data();
-  double* m_rms = rms_e.mutable_data();
+  std::array<py::array_t<double>, 4> metrics{pooled({nc}), pooled({nc}), pooled({nc}), pooled({nc})};
+  std::array<double*, 4> m_out{};
+  for (std::size_t j = 0; j < 4; ++j) m_out[j] = metrics[j].mutable_data();
   {
     py::gil_scoped_release release;
     tmrac::parallel_for(cases, n_threads, [&](std::size_t i) {
       std::vector<std::unique_ptr<double[]>> scratch;
-      std::vector<double*> ptr(specs.size(), nullptr);
-      for (std::size_t k = 0; k < specs.size(); ++k) {
-        const Eigen::Index w = width(specs[k].width, n);
-        if (wanted[k]) {
+      std::array<double*, 12> ptr{};
+      for (std::size_t k = 0; k < table.size(); ++k) {
+        const Eigen::Index w = width(table[k].width, n, n);
+        if (base[k]) {
           ptr[k] = base[k] + static_cast<Eigen::Index>(i) * steps * w;
         } else if (k == k_u || k == k_e) {
           scratch.emplace_back(new double[static_cast<std::size_t>(steps * w)]);  // no zero-fill
           ptr[k] = scratch.back().get();
         }
       }
-      auto M = [&](std::size_t k) {
-        const Eigen::Index w = width(specs[k].width, n);
-        return Eigen::Map<tmrac::RowMatrix>(ptr[k], ptr[k] ? steps : 0, w);
-      };
-      auto V = [&](std::size_t k) { return Eigen::Map<VectorXd>(ptr[k], ptr[k] ? steps : 0); };
+      auto rec = make_record<Rec>(ptr, steps, n, n);
       auto row = [&](const CRefRM& m) {
         return m.rows() == 0 ? VectorXd() : VectorXd(m.row(m.rows() == 1 ? 0 : i).transpose());
       };
-      const VectorXd ri = row(r), lo = row(lower), hi = row(upper), di = row(d);
-      ctrls[i]->visit([&](auto& ctrl) {
-        if constexpr (sf) {
-          tmrac::LinearPlant<Eigen::Dynamic> plant(A[i], b[i], ctrl.dt(), x0[i]);
-          tmrac::StateFeedbackRecord rec{M(0), M(1), M(2), M(3), M(4), M(5), M(6),
-                                         V(7), V(8), V(9), V(10), V(11)};
-          run_on(ctrl, plant, ri, lo, hi, di, rec, opt);
-          const auto m = tmrac::run_metrics(rec.u, rec.e, ctrl.dt());
-          m_effort[i] = m.effort, m_peak[i] = m.peak_abs_u, m_final[i] = m.final_abs_e, m_rms[i] = m.rms_e;
-        } else {
-          tmrac::LinearPlant<Eigen::Dynamic> plant(A[i], b[i], ctrl.dt(), x0[i], c[i]);
-          tmrac::OutputFeedbackRecord rec{M(0), M(1), M(2), V(3), V(4),  V(5),
-                                          V(6), V(7), V(8), V(9), V(10), V(11)};
-          run_on(ctrl, plant, ri, lo, hi, di, rec, allow_nonminimum_phase, opt);
-          const auto m = tmrac::run_metrics(rec.u, rec.e, ctrl.dt());
-          m_effort[i] = m.effort, m_peak[i] = m.peak_abs_u, m_final[i] = m.final_abs_e, m_rms[i] = m.rms_e;
-        }
-      });
+      static const VectorXd none;
+      const Run p{A[i], b[i], kSF<H> ? none : c[i], x0[i], allow_nonminimum_phase, opt, nullptr};
+      run_held(*ctrls[i], p, row(r), row(lower), row(upper), row(d), rec);
+      const auto m = tmrac::run_metrics(rec.u, rec.e, ctrls[i]->dt());
+      m_out[0][i] = m.effort, m_out[1][i] = m.peak_abs_u, m_out[2][i] = m.final_abs_e, m_out[3][i] = m.rms_e;
     });
   }
-  out["effort"] = effort;
-  out["peak_abs_u"] = peak;
-  out["final_abs_e"] = final_e;
-  out["rms_e"] = rms_e;
+  const char* names[] = {"effort", "peak_abs_u", "final_abs_e", "rms_e"};
+  for (std::size_t j = 0; j < 4; ++j) out[names[j]] = metrics[j];
   return out;
-}
-
-//! Pooled numpy arrays for the signals named, and empty Maps, which
-//! simulate() skips, for the rest.
-struct Outputs {
-  py::dict arrays;
-  std::vector<std::string> wanted;
-  Eigen::Index rows;
-
-  bool wants(const char* name) const {
-    return std::find(wanted.begin(), wanted.end(), name) != wanted.end();
-  }
-  Eigen::Map<tmrac::RowMatrix> mat(const char* name, Eigen::Index cols) {
-    if (!wants(name)) return {nullptr, 0, cols};
-    auto a = pooled({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(cols)});
-    double* data = a.mutable_data();
-    arrays[name] = read_only(std::move(a));
-    return {data, rows, cols};
-  }
-  Eigen::Map<VectorXd> vec(const char* name) {
-    if (!wants(name)) return {nullptr, 0};
-    auto a = pooled({static_cast<py::ssize_t>(rows)});
-    double* data = a.mutable_data();
-    arrays[name] = read_only(std::move(a));
-    return {data, rows};
-  }
-};
-
-void check_signal_names(const std::vector<std::string>& signals,
-                        const std::vector<SignalSpec>& specs) {
-  for (const auto& name : signals) {
-    if (std::none_of(specs.begin(), specs.end(),
-                     [&](const SignalSpec& s) { return name == s.name; })) {
-      throw tmrac::InvalidParameter("signals", "unknown signal '" + name + "'");
-    }
-  }
-}
-
-py::dict simulate_state_feedback(HSF& held, const MatrixXd& A, const VectorXd& b,
-                                 const VectorXd& x0, const CRefV& r, const CRefV& lower,
-                                 const CRefV& upper, const CRefV& d, Eigen::Index record_every,
-                                 double max_abs, const std::vector<std::string>& signals,
-                                 Progress* progress) {
-  check_signal_names(signals, kStateFeedbackSignals);
-  tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, held.dt(), x0);
-  const auto opt = options(record_every, max_abs, progress);
-  const Eigen::Index n = held.order();
-  Outputs o{py::dict(), signals, tmrac::recorded_rows(r.size(), opt)};
-  tmrac::StateFeedbackRecord rec{
-      o.mat("x", n),         o.mat("xr", n),         o.mat("e", n),     o.mat("xr_lower", n),
-      o.mat("xr_upper", n),  o.mat("omega", n + 1),  o.mat("theta", n + 1), o.vec("u"),
-      o.vec("ua"),           o.vec("uc"),            o.vec("S"),        o.vec("theta_c")};
-  {
-    py::gil_scoped_release release;
-    held.visit([&](auto& ctrl) { run_on(ctrl, plant, r, lower, upper, d, rec, opt); });
-  }
-  return o.arrays;
 }
 
 //! tmrac::tube_edges into two pooled arrays.
 py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower,
                           const CRefV& upper, Eigen::Index record_every) {
-  const auto opt = options(record_every, std::numeric_limits<double>::infinity());
-  const Eigen::Index rows = tmrac::recorded_rows(r.size(), opt), n = held.order();
-  auto lo_out = pooled({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(n)});
-  auto hi_out = pooled({static_cast<py::ssize_t>(rows), static_cast<py::ssize_t>(n)});
+  const auto opt = options(record_every, std::numeric_limits<double>::infinity(), nullptr);
+  const py::ssize_t rows = tmrac::recorded_rows(r.size(), opt), n = held.order();
+  auto lo_out = pooled({rows, n}), hi_out = pooled({rows, n});
   Eigen::Map<tmrac::RowMatrix> lo_rec(lo_out.mutable_data(), rows, n);
   Eigen::Map<tmrac::RowMatrix> hi_rec(hi_out.mutable_data(), rows, n);
   {
@@ -441,50 +388,7 @@ py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower,
   return py::make_tuple(read_only(std::move(lo_out)), read_only(std::move(hi_out)));
 }
 
-py::dict simulate_output_feedback(HOF& held, const MatrixXd& A, const VectorXd& b,
-                                  const VectorXd& c, const VectorXd& x0, const CRefV& r,
-                                  const CRefV& lower, const CRefV& upper, const CRefV& d,
-                                  bool allow_nonminimum_phase, Eigen::Index record_every,
-                                  double max_abs, const std::vector<std::string>& signals,
-                                  const MatrixXd& A_m, const VectorXd& b_m, const VectorXd& c_m,
-                                  Progress* progress) {
-  check_signal_names(signals, kOutputFeedbackSignals);
-  tmrac::LinearPlant<Eigen::Dynamic> plant(A, b, held.dt(), x0, c);
-  const auto opt = options(record_every, max_abs, progress);
-  const Eigen::Index n = held.order();
-  const tmrac::StateSpace modelled{A_m, b_m, c_m};
-  const tmrac::StateSpace* m = A_m.size() ? &modelled : nullptr;
-  Outputs o{py::dict(), signals, tmrac::recorded_rows(r.size(), opt)};
-  tmrac::OutputFeedbackRecord rec{
-      o.mat("x", plant.order()),      o.mat("omega", 2 * n), o.mat("theta", 2 * n), o.vec("y"),
-      o.vec("yr"),        o.vec("e"),            o.vec("yr_lower"),     o.vec("yr_upper"),
-      o.vec("u"),         o.vec("ua"),           o.vec("uc"),           o.vec("theta_c")};
-  {
-    py::gil_scoped_release release;
-    held.visit([&](auto& ctrl) {
-      run_on(ctrl, plant, r, lower, upper, d, rec, allow_nonminimum_phase, opt, m);
-    });
-  }
-  return o.arrays;
-}
-
-py::tuple get_state(const tmrac::ControllerState& s) {
-  return py::make_tuple(s.xr, s.theta_i, s.theta_c, s.x1, s.x2, s.u, s.band.lower, s.band.upper);
-}
-
-tmrac::ControllerState make_state(const VectorXd& xr, const VectorXd& theta_i, double theta_c,
-                                  const VectorXd& x1, const VectorXd& x2, double u, double lower,
-                                  double upper) {
-  tmrac::ControllerState s;
-  s.xr = xr;
-  s.theta_i = theta_i;
-  s.theta_c = theta_c;
-  s.x1 = x1;
-  s.x2 = x2;
-  s.u = u;
-  s.band = {lower, upper};
-  return s;
-}
+// ---- the classes ------------------------------------------------------------------------------
 
 //! What both controllers bind alike: reset, band, configuration, the last
 //! step's shared signals, the carried state and its save/restore.
@@ -493,9 +397,9 @@ void bind_common(Class& cls) {
   using H = typename Class::type;
   auto vec = [](const auto& v) { return VectorXd(v); };
   // A bound call that does nothing: the binding floor the benchmarks compare step() with.
-  cls.def("_noop", [](const H&) {});
-  cls.def("reset", [](H& h) { h.visit([](auto& c) { c.reset(); }); },
-          "Back to the initial state given at construction.")
+  cls.def("_noop", [](const H&) {})
+      .def("reset", [](H& h) { h.visit([](auto& c) { c.reset(); }); },
+           "Back to the initial state given at construction.")
       .def("_set_band",
            [](H& h, double lower, double upper) {
              return h.visit([&](auto& c) { return c.set_band(lower, upper); });
@@ -511,15 +415,10 @@ void bind_common(Class& cls) {
       .def_property_readonly("eps", get<H>([](const auto& c) { return c.eps(); }))
       .def_property_readonly("A_r", get<H>([](const auto& c) { return c.reference().A; }))
       .def_property_readonly("b_r", get<H>([](const auto& c) { return c.reference().b; }))
-      .def_property_readonly("Phi_r", get<H>([](const auto& c) {
-                               return MatrixXd(c.reference_discrete().Phi());
-                             }))
-      .def_property_readonly("Gamma_r", get<H>([vec](const auto& c) {
-                               return vec(c.reference_discrete().Gamma());
-                             }))
+      .def_property_readonly("Phi_r", get<H>([](const auto& c) { return MatrixXd(c.reference_discrete().Phi()); }))
+      .def_property_readonly("Gamma_r", get<H>([vec](const auto& c) { return vec(c.reference_discrete().Gamma()); }))
       .def_property_readonly("status", get<H>([](const auto& c) { return c.status(); }))
-      .def_property_readonly("parametrization",
-                             get<H>([](const auto& c) { return c.parametrization(); }))
+      .def_property_readonly("parametrization", get<H>([](const auto& c) { return c.parametrization(); }))
       .def_property_readonly("u_max", get<H>([](const auto& c) { return c.u_max(); }))
       .def_property_readonly("u_command", get<H>([](const auto& c) { return c.u_command(); }))
       .def_property_readonly("hedge", get<H>([](const auto& c) { return c.hedge(); }))
@@ -532,56 +431,73 @@ void bind_common(Class& cls) {
       .def_property_readonly("uc", get<H>([](const auto& c) { return c.uc(); }))
       .def_property_readonly("u", get<H>([](const auto& c) { return c.u(); }))
       .def_property_readonly("xr_state", get<H>([vec](const auto& c) { return vec(c.xr_state()); }))
-      .def_property_readonly("theta_i_state",
-                             get<H>([vec](const auto& c) { return vec(c.theta_i_state()); }))
-      .def_property_readonly("theta_c_state",
-                             get<H>([](const auto& c) { return c.theta_c_state(); }));
-  cls.def("_get_state", get<H>([](const auto& c) { return get_state(c.state()); }))
+      .def_property_readonly("theta_i_state", get<H>([vec](const auto& c) { return vec(c.theta_i_state()); }))
+      .def_property_readonly("theta_c_state", get<H>([](const auto& c) { return c.theta_c_state(); }))
+      .def("_get_state", get<H>([](const auto& c) {
+             const tmrac::ControllerState s = c.state();
+             return py::make_tuple(s.xr, s.theta_i, s.theta_c, s.x1, s.x2, s.u, s.band.lower, s.band.upper);
+           }))
       .def(
           "_set_state",
           [](H& h, const VectorXd& xr, const VectorXd& theta_i, double theta_c, const VectorXd& x1,
              const VectorXd& x2, double u, double lower, double upper) {
-            const auto s = make_state(xr, theta_i, theta_c, x1, x2, u, lower, upper);
+            const tmrac::ControllerState s{xr, theta_i, theta_c, x1, x2, u, {lower, upper}};
             h.visit([&](auto& c) { c.set_state(s); });
           },
           py::arg("xr"), py::arg("theta_i"), py::arg("theta_c"), py::arg("x1"), py::arg("x2"),
           py::arg("u"), py::arg("lower"), py::arg("upper"));
 }
 
-//! Robust terms, parametrization and actuator limit from a dict the Python layer checked.
-void fill_options(tmrac::AdaptationParameters& p, const py::dict& o) {
-  for (auto item : o) {
-    const auto key = item.first.cast<std::string>();
-    const auto value = item.second;
-    if (key == "parametrization") p.parametrization = value.cast<int>();
-    else if (key == "sigma") p.robust.sigma = value.cast<double>();
-    else if (key == "sigma0") p.robust.sigma0 = value.cast<double>();
-    else if (key == "M0") p.robust.M0 = value.cast<double>();
-    else if (key == "nu") p.robust.nu = value.cast<double>();
-    else if (key == "dead_zone") p.robust.dead_zone = value.cast<double>();
-    else if (key == "theta_max") p.robust.ball_radius = value.cast<double>();
-    else if (key == "box_lower") p.robust.box_lower = value.cast<VectorXd>();
-    else if (key == "box_upper") p.robust.box_upper = value.cast<VectorXd>();
-    else if (key == "u_max") p.u_max = value.cast<double>();
-    else if (key == "hedge") p.hedge = value.cast<bool>();
-    else throw tmrac::InvalidParameter(key, "unknown option");
-  }
+//! A controller's parameter struct, settable field by field (tmrac/_params.py names the fields).
+template <class P>
+py::class_<P> bind_parameters(py::module_& m, const char* name) {
+  using Tube = std::optional<std::pair<double, double>>;
+  py::class_<P> cls(m, name, "The C++ parameter struct (filled by tmrac._params).");
+  cls.def(py::init<>())
+      .def_readwrite("dt", &P::dt)
+      .def_property(
+          "tube", [](const P& p) { return p.tube ? Tube({p.band.lower, p.band.upper}) : Tube(); },
+          [](P& p, const Tube& t) { p.tube = t.has_value(), p.band = t ? tmrac::Band{t->first, t->second} : p.band; })
+      .def_readwrite("gamma_i", &P::gamma_i)
+      .def_readwrite("gamma_p", &P::gamma_p)
+      .def_readwrite("gamma_c", &P::gamma_c)
+      .def_readwrite("eps", &P::eps)
+      .def_readwrite("sign", &P::sign)
+      .def_readwrite("theta0", &P::theta0)
+      .def_readwrite("theta_c0", &P::theta_c0)
+      .def_readwrite("xr0", &P::xr0)
+      .def_readwrite("parametrization", &P::parametrization)
+      .def_readwrite("robust", &P::robust)
+      .def_readwrite("u_max", &P::u_max)
+      .def_readwrite("hedge", &P::hedge);
+  return cls;
 }
 
-template <class Params>
-void fill_adaptation(Params& p, double dt, const std::optional<std::pair<double, double>>& tube,
-                     const MatrixXd& gamma_i, const MatrixXd& gamma_p, double gamma_c,
-                     double eps, int sign, const VectorXd& theta0, double theta_c0) {
-  p.dt = dt;
-  p.tube = tube.has_value();
-  if (tube) p.band = {tube->first, tube->second};
-  p.gamma_i = gamma_i;
-  p.gamma_p = gamma_p;
-  p.gamma_c = gamma_c;
-  p.eps = eps;
-  p.sign = sign;
-  p.theta0 = theta0;
-  p.theta_c0 = theta_c0;
+template <class H>
+double step_state(H& h, py::handle x, double r) {
+  if (x.is_none()) {
+    throw tmrac::InvalidParameter("x", "expected " + std::to_string(h.order()) + " floats, got None");
+  }
+  return h.visit([&](auto& c) {
+    using State = typename std::decay_t<decltype(c)>::State;
+    const Eigen::Index n = c.order();
+    // A native float64 vector is read in place (pybind11's array and Eigen casters cost
+    // more than the step); anything else goes through numpy's conversion.
+    if (const double* data = float64_vector(x, n)) return c.step(Eigen::Map<const State>(data, n), r);
+    const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(x);
+    if (!a) {
+      PyErr_Clear();
+      throw tmrac::InvalidParameter("x", "expected " + std::to_string(n) + " floats, got " +
+                                             py::str(py::type::handle_of(x).attr("__name__")).cast<std::string>());
+    }
+    if (a.ndim() != 1 || a.shape(0) != n) {
+      std::string shape = "(";
+      for (py::ssize_t i = 0; i < a.ndim(); ++i) shape += (i ? ", " : "") + std::to_string(a.shape(i));
+      throw tmrac::InvalidParameter("x", "expected shape (" + std::to_string(n) + ",), got " + shape +
+                                             (a.ndim() == 1 ? ",)" : ")"));
+    }
+    return c.step(Eigen::Map<const State>(a.data(), n), r);
+  });
 }
 
 }  // namespace
@@ -589,10 +505,20 @@ void fill_adaptation(Params& p, double dt, const std::optional<std::pair<double,
 PYBIND11_MODULE(_core, m) {
   m.doc() = "tmrac C++ core (private; use the tmrac package)";
 
-  auto invalid = py::register_exception<tmrac::InvalidParameter>(m, "InvalidParameterError",
-                                                                  PyExc_ValueError);
-  (void)invalid;
+  // InvalidParameterError is tmrac._errors' class, raised with tmrac::InvalidParameter's fields.
+  static py::handle invalid =
+      py::object(py::module_::import("tmrac._errors").attr("InvalidParameterError")).release();
+  m.attr("InvalidParameterError") = invalid;
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const tmrac::InvalidParameter& e) {
+      PyErr_SetObject(invalid.ptr(), invalid(e.parameter(), e.reason()).ptr());
+    }
+  });
   py::register_exception<tmrac::SimulationError>(m, "SimulationError", PyExc_RuntimeError);
+  m.attr("STATE_FEEDBACK_SIGNALS") = signal_names<tmrac::StateFeedbackRecord>();
+  m.attr("OUTPUT_FEEDBACK_SIGNALS") = signal_names<tmrac::OutputFeedbackRecord>();
 
   m.def("solve_lyapunov", &tmrac::solve_lyapunov, py::arg("A"), py::arg("Q"),
         "P solving A^T P + P A + Q = 0.");
@@ -641,10 +567,9 @@ PYBIND11_MODULE(_core, m) {
       py::arg("num"), py::arg("den"), "(is SPR, reason if not) for num/den.");
   m.def(
       "check_output_plant",
-      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c, const HOF& ctrl,
-         bool allow_nonminimum_phase) {
+      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c, const HOF& ctrl, bool allow_nmp) {
         ctrl.visit([&](const auto& o) {
-          tmrac::check_output_plant({A, b, c}, o.reference(), o.sign(), allow_nonminimum_phase);
+          tmrac::check_output_plant({A, b, c}, o.reference(), o.sign(), allow_nmp);
         });
       },
       py::arg("A"), py::arg("b"), py::arg("c"), py::arg("ctrl"),
@@ -659,53 +584,30 @@ PYBIND11_MODULE(_core, m) {
       .value("invalid_input", tmrac::StepStatus::invalid_input)
       .value("invalid_output", tmrac::StepStatus::invalid_output);
 
+  using R = tmrac::RobustModification;
+  py::class_<R>(m, "RobustModification", "The C++ robust-modification settings.")
+      .def(py::init<>())
+      .def_readwrite("sigma", &R::sigma)
+      .def_readwrite("sigma0", &R::sigma0)
+      .def_readwrite("M0", &R::M0)
+      .def_readwrite("nu", &R::nu)
+      .def_readwrite("dead_zone", &R::dead_zone)
+      .def_readwrite("ball_radius", &R::ball_radius)
+      .def_readwrite("box_lower", &R::box_lower)
+      .def_readwrite("box_upper", &R::box_upper);
+  using SFP = tmrac::StateFeedbackParameters;
+  using OFP = tmrac::OutputFeedbackParameters;
+  bind_parameters<SFP>(m, "StateFeedbackParameters").def_readwrite("Q", &SFP::Q);
+  bind_parameters<OFP>(m, "OutputFeedbackParameters").def_readwrite("lam", &OFP::lambda);
+
   py::class_<HSF> sf(m, "StateFeedbackTMRAC");
   bind_common(sf);
-  sf
-      .def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, double dt,
-                       std::optional<std::pair<double, double>> tube, const MatrixXd& Q,
-                       const MatrixXd& gamma_i, const MatrixXd& gamma_p, double gamma_c,
-                       double eps, int sign, const VectorXd& theta0, double theta_c0,
-                       const VectorXd& xr0, const py::dict& options) {
-             tmrac::StateFeedbackParameters p;
-             fill_adaptation(p, dt, tube, gamma_i, gamma_p, gamma_c, eps, sign, theta0, theta_c0);
-             fill_options(p, options);
-             p.Q = Q;
-             p.xr0 = xr0;
-             return HSF(SF(tmrac::ReferenceModel(A_r, b_r), p));
-           }),
-           py::arg("A_r"), py::arg("b_r"), py::arg("dt"), py::arg("tube"), py::arg("Q"),
-           py::arg("gamma_i"), py::arg("gamma_p"), py::arg("gamma_c"), py::arg("eps"),
-           py::arg("sign"), py::arg("theta0"), py::arg("theta_c0"), py::arg("xr0"),
-           py::arg("options") = py::dict())
-      .def(
-          "step",
-          // x is taken as a handle: a native float64 vector is read in place
-          // (pybind11's array and Eigen casters cost more than the step);
-          // anything else goes through numpy's conversion.
-          [](HSF& h, py::handle x, double r) {
-            if (x.is_none()) {
-              throw tmrac::InvalidParameter(
-                  "x", "expected " + std::to_string(h.order()) + " floats, got None");
-            }
-            return h.visit([&](auto& c) {
-              using State = typename std::decay_t<decltype(c)>::State;
-              const Eigen::Index n = c.order();
-              if (const double* data = float64_vector(x, n)) {
-                return c.step(Eigen::Map<const State>(data, n), r);
-              }
-              const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(x);
-              if (!a) {
-                throw tmrac::InvalidParameter(
-                    "x", "expected " + std::to_string(n) + " floats, got " +
-                             py::str(py::type::handle_of(x).attr("__name__")).cast<std::string>());
-              }
-              if (a.ndim() != 1 || a.shape(0) != n) bad_shape(a, n);
-              return c.step(Eigen::Map<const State>(a.data(), n), r);
-            });
-          },
-          py::arg("x"), py::arg("r"),
-          "u for the measured state x and reference r; advances the controller (SPEC §5).")
+  sf.def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const SFP& p) {
+           return HSF(SFN<kDyn>(tmrac::ReferenceModel(A_r, b_r), p));
+         }),
+         py::arg("A_r"), py::arg("b_r"), py::arg("params"))
+      .def("step", &step_state<HSF>, py::arg("x"), py::arg("r"),
+           "u for the measured state x and reference r; advances the controller (SPEC §5).")
       .def_property_readonly("P", get<HSF>([](const auto& c) { return c.P(); }))
       .def_property_readonly("e", get<HSF>([](const auto& c) { return VectorXd(c.e()); }))
       .def_property_readonly("xr", get<HSF>([](const auto& c) { return VectorXd(c.xr()); }))
@@ -713,64 +615,59 @@ PYBIND11_MODULE(_core, m) {
 
   py::class_<HOF> of(m, "OutputFeedbackTMRAC");
   bind_common(of);
-  of
-      .def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const VectorXd& c_r,
-                       Eigen::Index order, const VectorXd& lam, double dt,
-                       std::optional<std::pair<double, double>> tube, const MatrixXd& gamma_i,
-                       const MatrixXd& gamma_p, double gamma_c, double eps, int sign,
-                       const VectorXd& theta0, double theta_c0, const VectorXd& xr0,
-                       const py::dict& options) {
-             tmrac::OutputFeedbackParameters p;
-             fill_adaptation(p, dt, tube, gamma_i, gamma_p, gamma_c, eps, sign, theta0, theta_c0);
-             fill_options(p, options);
-             p.lambda = lam;
-             p.xr0 = xr0;
-             return HOF(OF(tmrac::ReferenceModel(A_r, b_r, c_r), order, p));
-           }),
-           py::arg("A_r"), py::arg("b_r"), py::arg("c_r"), py::arg("order"), py::arg("lam"),
-           py::arg("dt"), py::arg("tube"), py::arg("gamma_i"), py::arg("gamma_p"),
-           py::arg("gamma_c"), py::arg("eps"), py::arg("sign"), py::arg("theta0"),
-           py::arg("theta_c0"), py::arg("xr0"), py::arg("options") = py::dict())
-      .def("step",
-           [](HOF& h, double y, double r) { return h.visit([&](auto& c) { return c.step(y, r); }); },
+  of.def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const VectorXd& c_r,
+                     Eigen::Index order, const OFP& p) {
+           return HOF(OFN<kDyn>(tmrac::ReferenceModel(A_r, b_r, c_r), order, p));
+         }),
+         py::arg("A_r"), py::arg("b_r"), py::arg("c_r"), py::arg("order"), py::arg("params"))
+      .def("step", [](HOF& h, double y, double r) { return h.visit([&](auto& c) { return c.step(y, r); }); },
            py::arg("y"), py::arg("r"),
            "u for the measured output y and reference r; advances the controller (SPEC §5).")
       .def_property_readonly("lam", get<HOF>([](const auto& c) { return c.lambda(); }))
       .def_property_readonly("c_r", get<HOF>([](const auto& c) { return c.reference().c; }))
-      .def_property_readonly("Phi_f", get<HOF>([](const auto& c) {
-                               return MatrixXd(c.filter_discrete().Phi());
-                             }))
-      .def_property_readonly("Gamma_f", get<HOF>([](const auto& c) {
-                               return VectorXd(c.filter_discrete().Gamma());
-                             }))
+      .def_property_readonly("Phi_f", get<HOF>([](const auto& c) { return MatrixXd(c.filter_discrete().Phi()); }))
+      .def_property_readonly("Gamma_f", get<HOF>([](const auto& c) { return VectorXd(c.filter_discrete().Gamma()); }))
       .def_property_readonly("e", get<HOF>([](const auto& c) { return c.e(); }))
       .def_property_readonly("yr", get<HOF>([](const auto& c) { return c.yr(); }))
       .def_property_readonly("x1_state", get<HOF>([](const auto& c) { return VectorXd(c.x1_state()); }))
       .def_property_readonly("x2_state", get<HOF>([](const auto& c) { return VectorXd(c.x2_state()); }));
 
-  m.def("simulate_output_feedback", &simulate_output_feedback, py::arg("ctrl"), py::arg("A"),
-        py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
-        py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
-        py::arg("record_every"), py::arg("max_abs"), py::arg("signals"), py::arg("A_m"),
-        py::arg("b_m"), py::arg("c_m"), py::arg("progress") = nullptr);
-
-  m.def("simulate_many_state_feedback", &simulate_many<HSF>, py::arg("ctrls"), py::arg("A"),
-        py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
-        py::arg("upper"), py::arg("d"), py::arg("signals"), py::arg("n_threads"),
-        py::arg("allow_nonminimum_phase"), py::arg("max_abs"));
-  m.def("simulate_many_output_feedback", &simulate_many<HOF>, py::arg("ctrls"), py::arg("A"),
-        py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"), py::arg("lower"),
-        py::arg("upper"), py::arg("d"), py::arg("signals"), py::arg("n_threads"),
-        py::arg("allow_nonminimum_phase"), py::arg("max_abs"));
-
-  m.def("simulate_state_feedback", &simulate_state_feedback, py::arg("ctrl"), py::arg("A"),
-        py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"), py::arg("upper"),
-        py::arg("d"), py::arg("record_every"), py::arg("max_abs"), py::arg("signals"),
-        py::arg("progress") = nullptr);
   m.def(
-      "_empty",
-      [](const std::vector<py::ssize_t>& shape) { return pooled(shape); }, py::arg("shape"),
-      "An uninitialised float64 array from the pool of result memory.");
+      "simulate_state_feedback",
+      [](HSF& ctrl, const MatrixXd& A, const VectorXd& b, const VectorXd& x0, const CRefV& r,
+         const CRefV& lower, const CRefV& upper, const CRefV& d, Eigen::Index record_every,
+         double max_abs, const std::vector<std::string>& signals, Progress* progress) {
+        static const VectorXd none;
+        const Run p{A, b, none, x0, false, options(record_every, max_abs, progress), nullptr};
+        return simulate_one(ctrl, p, r, lower, upper, d, signals);
+      },
+      py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"),
+      py::arg("upper"), py::arg("d"), py::arg("record_every"), py::arg("max_abs"),
+      py::arg("signals"), py::arg("progress") = nullptr);
+  m.def(
+      "simulate_output_feedback",
+      [](HOF& ctrl, const MatrixXd& A, const VectorXd& b, const VectorXd& c, const VectorXd& x0,
+         const CRefV& r, const CRefV& lower, const CRefV& upper, const CRefV& d,
+         bool allow_nonminimum_phase, Eigen::Index record_every, double max_abs,
+         const std::vector<std::string>& signals, const MatrixXd& A_m, const VectorXd& b_m,
+         const VectorXd& c_m, Progress* progress) {
+        const tmrac::StateSpace modelled{A_m, b_m, c_m};
+        const Run p{A, b, c, x0, allow_nonminimum_phase, options(record_every, max_abs, progress),
+                    A_m.size() ? &modelled : nullptr};
+        return simulate_one(ctrl, p, r, lower, upper, d, signals);
+      },
+      py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"),
+      py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
+      py::arg("record_every"), py::arg("max_abs"), py::arg("signals"), py::arg("A_m"),
+      py::arg("b_m"), py::arg("c_m"), py::arg("progress") = nullptr);
+  auto def_many = [&m](const char* name, auto fn) {
+    m.def(name, fn, py::arg("ctrls"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"),
+          py::arg("r"), py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("signals"),
+          py::arg("n_threads"), py::arg("allow_nonminimum_phase"), py::arg("max_abs"));
+  };
+  def_many("simulate_many_state_feedback", &simulate_many<HSF>);
+  def_many("simulate_many_output_feedback", &simulate_many<HOF>);
+  m.def("_empty", &pooled, py::arg("shape"), "An uninitialised float64 array from the pool of result memory.");
   m.def("reference_edges", &reference_edges, py::arg("ctrl"), py::arg("r"), py::arg("lower"),
         py::arg("upper"), py::arg("record_every"),
         "(xr_lower, xr_upper) of a state-feedback run, as simulate_state_feedback records them.");

@@ -4,13 +4,13 @@ Hand-written and checked with ``python -m mypy.stubtest tmrac._core``. Every Eig
 (``Eigen::MatrixXd``, ``Eigen::VectorXd`` and ``Eigen::Ref<const ...>``) converts from any
 float64-convertible array-like, so inputs are ``ArrayLike``; outputs are fresh float64 arrays.
 
-``options`` (both constructors) must be a dict; its keys, all optional, are parametrization
-(int), sigma, sigma0, M0, nu, dead_zone, theta_max, u_max (float), box_lower, box_upper
-(array-like) and hedge (bool); any other key raises InvalidParameterError.
+The constructors take their parameters as the C++ structs ``StateFeedbackParameters`` /
+``OutputFeedbackParameters`` (filled by tmrac._params); ``InvalidParameterError`` is
+tmrac._errors' class, raised with the C++ exception's ``parameter`` and ``reason``.
 """
 
 from collections.abc import Sequence
-from typing import Any, ClassVar, SupportsFloat, SupportsIndex, SupportsInt
+from typing import ClassVar, SupportsFloat, SupportsIndex, SupportsInt
 
 import numpy
 import numpy.typing
@@ -22,8 +22,13 @@ _ArrayLike = numpy.typing.ArrayLike
 
 # ---- exceptions ---------------------------------------------------------------
 
-class InvalidParameterError(ValueError): ...
+from tmrac._errors import InvalidParameterError as InvalidParameterError
+
 class SimulationError(RuntimeError): ...
+
+#: The signals a run records, in the order of the C++ record's fields (one table in C++).
+STATE_FEEDBACK_SIGNALS: tuple[str, ...]
+OUTPUT_FEEDBACK_SIGNALS: tuple[str, ...]
 
 # ---- free functions -----------------------------------------------------------
 
@@ -73,6 +78,61 @@ class StepStatus:
     def __getstate__(self, /) -> int: ...
     def __setstate__(self, state: _Int, /) -> None: ...
 
+# ---- parameters ---------------------------------------------------------------
+
+class RobustModification:
+    """The C++ robust-modification settings."""
+
+    sigma: float
+    sigma0: float
+    M0: float
+    nu: float
+    dead_zone: float
+    ball_radius: float
+    box_lower: _Array
+    box_upper: _Array
+    def __init__(self) -> None: ...
+
+class StateFeedbackParameters:
+    """The C++ parameter struct (filled by tmrac._params)."""
+
+    dt: float
+    tube: tuple[float, float] | None
+    gamma_i: _Array
+    gamma_p: _Array
+    gamma_c: float
+    eps: float
+    sign: int
+    theta0: _Array
+    theta_c0: float
+    xr0: _Array
+    parametrization: int
+    robust: RobustModification
+    u_max: float
+    hedge: bool
+    Q: _Array
+    def __init__(self) -> None: ...
+
+class OutputFeedbackParameters:
+    """The C++ parameter struct (filled by tmrac._params)."""
+
+    dt: float
+    tube: tuple[float, float] | None
+    gamma_i: _Array
+    gamma_p: _Array
+    gamma_c: float
+    eps: float
+    sign: int
+    theta0: _Array
+    theta_c0: float
+    xr0: _Array
+    parametrization: int
+    robust: RobustModification
+    u_max: float
+    hedge: bool
+    lam: _Array
+    def __init__(self) -> None: ...
+
 # ---- controllers --------------------------------------------------------------
 
 #: (xr, theta_i, theta_c, x1, x2, u, lower, upper), as _get_state returns and _set_state takes.
@@ -86,23 +146,7 @@ class Progress:
     def steps(self) -> int: ...
 
 class StateFeedbackTMRAC:
-    def __init__(
-        self,
-        A_r: _ArrayLike,
-        b_r: _ArrayLike,
-        dt: _Float,
-        tube: tuple[_Float, _Float] | None,
-        Q: _ArrayLike,
-        gamma_i: _ArrayLike,
-        gamma_p: _ArrayLike,
-        gamma_c: _Float,
-        eps: _Float,
-        sign: _Int,
-        theta0: _ArrayLike,
-        theta_c0: _Float,
-        xr0: _ArrayLike,
-        options: dict[str, Any] = ...,
-    ) -> None: ...
+    def __init__(self, A_r: _ArrayLike, b_r: _ArrayLike, params: StateFeedbackParameters) -> None: ...
     def step(self, x: _ArrayLike, r: _Float) -> float: ...
     def _noop(self) -> None: ...
     def reset(self) -> None: ...
@@ -189,18 +233,7 @@ class OutputFeedbackTMRAC:
         b_r: _ArrayLike,
         c_r: _ArrayLike,
         order: _Int,
-        lam: _ArrayLike,
-        dt: _Float,
-        tube: tuple[_Float, _Float] | None,
-        gamma_i: _ArrayLike,
-        gamma_p: _ArrayLike,
-        gamma_c: _Float,
-        eps: _Float,
-        sign: _Int,
-        theta0: _ArrayLike,
-        theta_c0: _Float,
-        xr0: _ArrayLike,
-        options: dict[str, Any] = ...,
+        params: OutputFeedbackParameters,
     ) -> None: ...
     def step(self, y: _Float, r: _Float) -> float: ...
     def _noop(self) -> None: ...

@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._core import InvalidParameterError
+from . import _params
+from ._errors import InvalidParameterError
 from .controllers import OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant, ReferenceModel
 from .simulation import simulate
@@ -282,13 +283,12 @@ class _Reader:
         return (float(value[0]), float(value[1]))
 
 
-# tmrac names the parameter first in every InvalidParameterError ("A_r: must be Hurwitz");
-# these map those names back to config keys.
+# tmrac's InvalidParameterError names the parameter (exc.parameter); these map those names
+# back to config keys.
 _TMRAC_NAMES = {
     "A_r": ("reference", "A"), "b_r": ("reference", "b"), "c_r": ("reference", "c"),
     "reference": ("reference",), "plant": ("plant",),
-    **{k: ("controller", k) for k in ("dt", "tube", "gamma_i", "gamma_p", "gamma_c", "eps", "Q",
-                                      "theta0", "theta_c0", "sign", "xr0", "order", "lam")},
+    **{k: ("controller", k) for kind in ("state", "output") for k in _params.config_keys(kind)},
     **{k: ("run", k) for k in ("t_final", "r", "d", "record_every", "max_abs",
                                "allow_nonminimum_phase")},
     "signals": ("sweep", "signals"), "n_threads": ("sweep", "n_threads"),
@@ -301,17 +301,16 @@ def _invalid(reader, exc, section=None, names=()):
     ``section``/``names``: the table being built and the parameter names that are its own
     keys (so ``A`` means ``plant.A`` while building the plant).
     """
-    message = str(exc)
-    name, sep, reason = message.partition(": ")
+    name, reason = exc.parameter, exc.reason
     if section is not None and name in names:
         return reader.error((section, name), reason)
     if section is not None and name == "num/den":
         return reader.error((section, "num"), reason)
-    if sep and name in _TMRAC_NAMES:
+    if name in _TMRAC_NAMES:
         path = _TMRAC_NAMES[name]
         # "plant: plant: ..." says nothing twice; "reference.A: ..." for A_r loses nothing.
-        return reader.error(path, reason if len(path) == 2 or name == path[0] else message)
-    return reader.error((section,) if section else (), message)
+        return reader.error(path, reason if len(path) == 2 or name == path[0] else str(exc))
+    return reader.error((section,) if section else (), str(exc))
 
 
 # --- signals ------------------------------------------------------------------------------------
@@ -402,19 +401,13 @@ def _signal(reader, path, value):
 
 _PLANT_KEYS = ("A", "b", "c", "x0", "num", "den")
 _REFERENCE_KEYS = ("A", "b", "c", "num", "den")
-_ROBUST_NUMBERS = ("sigma", "sigma0", "M0", "nu", "dead_zone", "theta_max", "u_max")
-_COMMON_KEYS = ("kind", "dt", "tube", "gamma_i", "gamma_p", "gamma_c", "eps", "theta0",
-                "theta_c0", "sign", "xr0", "parametrization", "hedge") + _ROBUST_NUMBERS
-_ONLY = {"state": ("Q",), "output": ("order", "lam")}
 _RUN_KEYS = ("t_final", "r", "d", "record_every", "max_abs", "allow_nonminimum_phase")
 _SWEEP_KEYS = ("parameter", "values", "n_threads", "chunk", "signals")
 _TABLES = ("plant", "reference", "controller", "run", "sweep")
-_SWEEPABLE = {  # not kind, dt (simulate_many needs one dt) or order (one order)
-    "state": ("tube", "gamma_i", "gamma_p", "gamma_c", "eps", "Q", "theta0", "theta_c0",
-              "sign", "xr0"),
-    "output": ("tube", "gamma_i", "gamma_p", "gamma_c", "eps", "lam", "theta0", "theta_c0",
-               "sign", "xr0"),
-}
+
+
+def _controller_keys(kind):
+    return ("kind",) + _params.config_keys(kind)
 
 
 @dataclass(frozen=True)
@@ -643,10 +636,10 @@ def parse_config(text, source="<string>") -> Config:
     kind = rd.string(("controller", "kind"), rd.require(ctrl_t, ("controller",), "kind"),
                      ["state", "output"])
     other = "output" if kind == "state" else "state"
-    for key in _ONLY[other]:
+    for key in set(_controller_keys(other)) - set(_controller_keys(kind)):
         if key in ctrl_t:
             raise rd.error(("controller", key), f"only for kind = {other!r}, this is {kind!r}")
-    rd.check_keys(("controller",), ctrl_t, _COMMON_KEYS + _ONLY[kind])
+    rd.check_keys(("controller",), ctrl_t, _controller_keys(kind))
     rd.check_keys(("plant",), plant_t, _PLANT_KEYS)
     rd.check_keys(("reference",), reference_t, _REFERENCE_KEYS)
     rd.check_keys(("run",), run_t, _RUN_KEYS)
@@ -668,7 +661,7 @@ def parse_config(text, source="<string>") -> Config:
     try:
         cfg.controller()
     except InvalidParameterError as exc:
-        raise _invalid(rd, exc, "controller", _COMMON_KEYS + _ONLY[kind]) from exc
+        raise _invalid(rd, exc, "controller", _controller_keys(kind)) from exc
     if sweep is not None:
         cfg.sweep_controllers()
     return cfg
@@ -711,25 +704,24 @@ def _model(rd, section, table, kind):
         raise _invalid(rd, exc, section, names) from exc
 
 
+def _value(rd, path, p, value):
+    """A [controller] or [sweep] value of parameter ``p``, read as its kind says."""
+    read = {"float": rd.number, "gain": rd.gain, "vector": rd.vector, "tube": rd.tube,
+            "int": rd.integer, "bool": rd.boolean}[p.kind]
+    return read(path, value)
+
+
 def _controller(rd, t, kind, plant, reference):
     path = ("controller",)
-    p = {"dt": rd.number(path + ("dt",), rd.require(t, path, "dt")),
-         "gamma_i": rd.gain(path + ("gamma_i",), rd.require(t, path, "gamma_i"))}
-    for key in ("gamma_c", "eps", "theta_c0") + _ROBUST_NUMBERS:
-        if key in t:
-            p[key] = rd.number(path + (key,), t[key])
-    if "parametrization" in t:
-        p["parametrization"] = rd.integer(path + ("parametrization",), t["parametrization"])
-    if "hedge" in t:
-        p["hedge"] = rd.boolean(path + ("hedge",), t["hedge"])
-    for key in ("gamma_p", "Q"):
-        if key in t:
-            p[key] = rd.gain(path + (key,), t[key])
-    for key in ("theta0", "xr0"):
-        if key in t:
-            p[key] = rd.vector(path + (key,), t[key])
-    if "sign" in t:
-        p["sign"] = rd.integer(path + ("sign",), t["sign"])
+    p = {}
+    for param in _params.params(kind):
+        key = param.name
+        if not param.in_config or key in ("tube", "order", "lam"):
+            continue
+        if param.default is _params.REQUIRED:
+            p[key] = _value(rd, path + (key,), param, rd.require(t, path, key))
+        elif key in t:
+            p[key] = _value(rd, path + (key,), param, t[key])
     tube = rd.tube(path + ("tube",), t["tube"]) if "tube" in t else None
     if kind == "state":
         if reference.order != plant.order:
@@ -784,18 +776,16 @@ def _sweep(rd, t, kind):
     if not isinstance(name, str):
         raise rd.error(path + ("parameter",), f"expected a string, got {_type_name(name)}")
     name = name.removeprefix("controller.")
-    if name not in _SWEEPABLE[kind]:
-        close = difflib.get_close_matches(name, _SWEEPABLE[kind], n=1)
+    keys = _params.sweepable(kind)
+    if name not in keys:
+        close = difflib.get_close_matches(name, keys, n=1)
         raise rd.error(path + ("parameter",),
                        f"{name!r} is not a sweepable controller key (one of "
-                       f"{', '.join(_SWEEPABLE[kind])})", repr(close[0]) if close else None)
+                       f"{', '.join(keys)})", repr(close[0]) if close else None)
     values = rd.require(t, path, "values")
     if not isinstance(values, list) or not values:
         raise rd.error(path + ("values",), f"expected a non-empty array, got {values!r}")
-    read = {"tube": rd.tube, "gamma_i": rd.gain, "gamma_p": rd.gain, "Q": rd.gain,
-            "lam": rd.vector, "theta0": rd.vector, "xr0": rd.vector,
-            "sign": rd.integer}.get(name, rd.number)
-    values = [read(path + ("values",), v) for v in values]
+    values = [_value(rd, path + ("values",), _params.BY_NAME[name], v) for v in values]
     n_threads = rd.integer(path + ("n_threads",), t.get("n_threads", 0))
     if n_threads < 0:
         raise rd.error(path + ("n_threads",), f"must be >= 0, got {n_threads}")

@@ -4,26 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _arrays, _core
-from ._core import InvalidParameterError, StepStatus
+from . import _arrays, _core, _params
+from ._core import StepStatus
+from ._errors import InvalidParameterError
 from .models import ReferenceModel, coerce_reference
-
-
-def _tube(tube, name="tube"):
-    if tube is None:
-        return None
-    try:
-        lower, upper = tube
-    except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"{name}: expected (lower, upper) or None, got {tube!r}") from exc
-    return (_arrays.scalar(name, lower), _arrays.scalar(name, upper))
-
-
-def _sign(sign):
-    if isinstance(sign, bool) or not isinstance(sign, (int, float, np.integer, np.floating)) \
-            or sign not in (1, -1):
-        raise InvalidParameterError(f"sign: must be +1 or -1, got {sign!r}")
-    return int(sign)
 
 
 STATE_FORMAT = "tmrac.controller_state"
@@ -42,70 +26,13 @@ def _rebuild(cls, config, state):
     return ctrl
 
 
-_ROBUST_DEFAULTS = dict(parametrization=1, sigma=0.0, sigma0=0.0, M0=0.0, nu=0.0, dead_zone=0.0,
-                       theta_max=np.inf, theta_box=None, u_max=np.inf, hedge=True)
-
-_ROBUST_DOC = r"""
-    parametrization : {1, 2}
-        1 (default): :math:`u_c` in the regressor through :math:`\theta_c` (Theorems 1, 2).
-        2: :math:`u_c` treated as a bounded disturbance (Section 4.8 (ii)): no
-        :math:`\theta_c`, no projection, :math:`u_a = \theta^T\omega`,
-        :math:`u_c = \mathrm{clamp}(-u_a, u_c^-, u_c^+)`.
-    sigma : float
-        Fixed :math:`\sigma`-modification: :math:`-\sigma\Gamma_I\theta_I` in
-        :math:`\dot\theta_I`; default 0 (off).
-    sigma0, M0 : float
-        Switching :math:`\sigma`: leakage 0 while :math:`|\theta_I| \le M_0`, rising linearly to
-        :math:`\sigma_0` at :math:`2M_0`, :math:`\sigma_0` beyond; ``sigma0 = 0`` is off.
-    nu : float
-        e-modification: leakage :math:`\nu|S|` (``|e|`` for output feedback); default 0.
-    dead_zone : float
-        :math:`g_0 \ge 0`: the adaptation (both :math:`\theta_I` and :math:`\theta_c`) sees
-        :math:`S \mp g_0` outside :math:`|S| \le g_0` and 0 inside; default 0.
-    theta_max : float
-        Projection of :math:`\theta_I` onto the ball :math:`|\theta_I| \le M` after each
-        update; default ``inf`` (off). ``theta0`` must lie inside.
-    theta_box : (lower, upper), optional
-        Projection of :math:`\theta_I` onto a box (component-wise clip), arrays of size m.
-    u_max : float
-        Actuator limit: the returned ``u`` is clipped to :math:`|u| \le u_{max}`; default inf.
-        ``u_command`` holds the value before the limit.
-    hedge : bool
-        With a finite ``u_max``: add :math:`(u - u_{command})/\hat\theta_r` to the reference
-        model's input, so the tracking error the adaptation sees excludes what the actuator
-        could not deliver (pseudo-control hedging). :math:`\hat\theta_r = 1 + \theta_c` when
-        :math:`\theta_c` is adapted, else the r-gain clipped to :math:`s\hat\theta_r \ge
-        \epsilon`. Default true.
-"""
-
-
-def _options(m, parametrization, sigma, sigma0, M0, nu, dead_zone, theta_max, theta_box, u_max,
-             hedge):
-    if isinstance(parametrization, bool) or parametrization not in (1, 2):
-        raise InvalidParameterError(f"parametrization: must be 1 or 2, got {parametrization!r}")
-    opts = dict(parametrization=int(parametrization))
-    for name, value in (("sigma", sigma), ("sigma0", sigma0), ("M0", M0), ("nu", nu),
-                        ("dead_zone", dead_zone), ("theta_max", theta_max), ("u_max", u_max)):
-        opts[name] = _arrays.scalar(name, value)
-    if theta_box is not None:
-        try:
-            lower, upper = theta_box
-        except (TypeError, ValueError) as exc:
-            raise InvalidParameterError("theta_box: expected (lower, upper)") from exc
-        opts["box_lower"] = _arrays.vector("theta_box lower", np.broadcast_to(lower, (m,)), m)
-        opts["box_upper"] = _arrays.vector("theta_box upper", np.broadcast_to(upper, (m,)), m)
-    if not isinstance(hedge, (bool, np.bool_)):
-        raise InvalidParameterError(f"hedge: must be True or False, got {hedge!r}")
-    opts["hedge"] = bool(hedge)
-    return opts
-
-
 class _Controller:
     """Band property, status, strict mode, state persistence and pickling, shared by the controllers."""
 
-    def _finish_init(self, config, strict):
-        self._config = dict(config, strict=bool(strict))
-        if strict:
+    def _finish_init(self, reference, config):
+        self.reference = reference
+        self._config = dict(config, reference=reference, strict=bool(config["strict"]))
+        if config["strict"]:
             # An instance attribute, so non-strict controllers keep the direct C++ call.
             core_step = super().step
 
@@ -166,7 +93,7 @@ class _Controller:
         tube = state["tube"]
         if (tube is None) == self.tube_enabled:
             raise InvalidParameterError("state.tube: tube and classical controllers do not mix")
-        lower, upper = _tube(tube, "state.tube") if tube is not None else (0.0, 0.0)
+        lower, upper = _params.tube(tube, "state.tube") if tube is not None else (0.0, 0.0)
         self._set_state(
             xr=_arrays.vector("state.xr", state["xr"]),
             theta_i=_arrays.vector("state.theta_i", state["theta_i"]),
@@ -192,7 +119,7 @@ class _Controller:
         if band is None:
             raise InvalidParameterError("tube: a tube controller cannot be made classical; "
                                         "build one with tube=None")
-        lower, upper = _tube(band)
+        lower, upper = _params.tube(band)
         if not self._set_band(lower, upper):
             raise InvalidParameterError(f"tube: need finite lower <= upper, got ({lower}, {upper})")
 
@@ -218,35 +145,7 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
     ----------
     reference : ReferenceModel, control.StateSpace or control.TransferFunction
         :math:`(A_r, b_r)`.
-    dt : float
-        Controller step :math:`h` [s], > 0.
-    tube : (float, float) or None
-        Band :math:`[u_c^-, u_c^+]`. ``None`` gives classical MRAC
-        (:math:`u_c \equiv 0`, :math:`\theta_c` unused).
-    gamma_i : float or array_like, shape (n+1, n+1)
-        Integral gain :math:`\Gamma_I = \Gamma_I^T > 0`; a scalar means a multiple of I.
-    gamma_p : float or array_like, shape (n+1, n+1)
-        Proportional gain :math:`\Gamma_p = \Gamma_p^T \ge 0`; default 0.
-    gamma_c : float
-        :math:`\theta_c` adaptation gain, > 0; default 1.
-    eps : float
-        Lower bound :math:`\epsilon` on :math:`|\theta_r^*|`, > 0; default 0.5.
-    Q : float or array_like, shape (n, n)
-        Lyapunov weight :math:`Q = Q^T > 0` in :math:`A_r^T P + P A_r + Q = 0`; default I.
-    theta0 : array_like, shape (n+1,), optional
-        Initial integral state :math:`\theta_I(0)`; default 0.
-    theta_c0 : float
-        Initial :math:`\theta_c`, default 0, clipped into :math:`s(1+\theta_c) \ge \epsilon`
-        (SPEC §5); the value used is ``theta_c_state`` after construction.
-    sign : {+1, -1}
-        :math:`s = \mathrm{sign}(\theta_r^*)`; default +1.
-    xr0 : array_like, shape (n,), optional
-        Initial reference state; default 0.
-    strict : bool
-        If true, :meth:`step` raises :class:`BadSampleError` for a sample it rejects
-        (non-finite input or output) instead of only setting ``status``; the state is
-        untouched either way. Default false: the real-time call never raises.
-    {robust}
+{parameters}
     Raises
     ------
     InvalidParameterError
@@ -263,40 +162,20 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
     returns the last good ``u`` and leaves every state untouched.
     """
 
-    def __init__(self, reference, dt, tube, gamma_i, gamma_p=0.0, gamma_c=1.0, eps=0.5, Q=None,
-                 theta0=None, theta_c0=0.0, sign=1, xr0=None, strict=False, *,
-                 parametrization=1, sigma=0.0, sigma0=0.0, M0=0.0, nu=0.0, dead_zone=0.0,
-                 theta_max=np.inf, theta_box=None, u_max=np.inf, hedge=True):
-        robust = dict(parametrization=parametrization, sigma=sigma, sigma0=sigma0, M0=M0, nu=nu,
-                      dead_zone=dead_zone, theta_max=theta_max, theta_box=theta_box,
-                      u_max=u_max, hedge=hedge)
+    def __init__(self, *args, **kwargs):
+        config = _params.bind("state", args, kwargs)
+        reference = config["reference"]
         if type(reference).__name__ == "TransferFunction":
             raise InvalidParameterError(
-                "reference: state feedback compares states, and a transfer function fixes no "
+                "reference", "state feedback compares states, and a transfer function fixes no "
                 "state coordinates; give a control.StateSpace or a tmrac.ReferenceModel")
         reference = coerce_reference(reference, need_output=False)
         n = reference.order
-        empty = np.zeros(0)
-        super().__init__(
-            A_r=reference.A,
-            b_r=reference.b,
-            dt=_arrays.scalar("dt", dt),
-            tube=_tube(tube),
-            Q=np.eye(n) if Q is None else _arrays.gain("Q", Q, n),
-            gamma_i=_arrays.gain("gamma_i", gamma_i, n + 1),
-            gamma_p=_arrays.gain("gamma_p", gamma_p, n + 1),
-            gamma_c=_arrays.scalar("gamma_c", gamma_c),
-            eps=_arrays.scalar("eps", eps),
-            sign=_sign(sign),
-            theta0=empty if theta0 is None else _arrays.vector("theta0", theta0, n + 1),
-            theta_c0=_arrays.scalar("theta_c0", theta_c0),
-            xr0=empty if xr0 is None else _arrays.vector("xr0", xr0, n),
-            options=_options(n + 1, **robust),
-        )
-        self.reference = reference
-        self._finish_init(dict(reference=reference, dt=dt, tube=tube, gamma_i=gamma_i,
-                               gamma_p=gamma_p, gamma_c=gamma_c, eps=eps, Q=Q, theta0=theta0,
-                               theta_c0=theta_c0, sign=sign, xr0=xr0, **robust), strict)
+        super().__init__(reference.A, reference.b,
+                         _params.core_parameters("state", config, n=n, m=n + 1, nr=n))
+        self._finish_init(reference, config)
+
+    __init__.__signature__ = _params.signature("state")
 
     def __repr__(self):
         return (f"StateFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
@@ -319,17 +198,7 @@ class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
     reference : ReferenceModel
         :math:`W_r(s) = c_r^T(sI - A_r)^{-1}b_r`, must be strictly positive real of relative
         degree one (e.g. ``ReferenceModel.from_transfer_function([1], [1, 1])``).
-    order : int
-        ``n``, the degree of the plant's denominator.
-    lam : array_like, shape (n,)
-        :math:`\lambda(s)`, monic Hurwitz of degree ``n - 1`` (highest power first);
-        ``None`` or ``[1]`` for ``n = 1`` (no filters).
-    dt, tube, gamma_i, gamma_p, gamma_c, eps, theta0, theta_c0, xr0, strict
-        As for :class:`StateFeedbackTMRAC`, with matrices of size ``2n``.
-    parametrization, sigma, sigma0, M0, nu, dead_zone, theta_max, theta_box, u_max, hedge
-        Robust terms, as for :class:`StateFeedbackTMRAC` (``|e|`` in place of ``|S|``).
-    sign : {+1, -1}
-        :math:`s = \mathrm{sign}(k_p / k_r)`.
+{parameters}
 
     Notes
     -----
@@ -338,46 +207,36 @@ class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
     carried to the next step.
     """
 
-    def __init__(self, reference, order, lam, dt, tube, gamma_i, gamma_p=0.0, gamma_c=1.0,
-                 eps=0.5, theta0=None, theta_c0=0.0, sign=1, xr0=None, strict=False, *,
-                 parametrization=1, sigma=0.0, sigma0=0.0, M0=0.0, nu=0.0, dead_zone=0.0,
-                 theta_max=np.inf, theta_box=None, u_max=np.inf, hedge=True):
-        robust = dict(parametrization=parametrization, sigma=sigma, sigma0=sigma0, M0=M0, nu=nu,
-                      dead_zone=dead_zone, theta_max=theta_max, theta_box=theta_box,
-                      u_max=u_max, hedge=hedge)
-        reference = coerce_reference(reference)
+    def __init__(self, *args, **kwargs):
+        config = _params.bind("output", args, kwargs)
+        reference = coerce_reference(config["reference"])
         if reference.c is None:
-            raise InvalidParameterError("reference: output feedback needs a reference model "
+            raise InvalidParameterError("reference", "output feedback needs a reference model "
                                         "with an output c (see ReferenceModel.from_transfer_function)")
-        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
-            raise InvalidParameterError(f"order: must be an integer >= 1, got {order!r}")
-        n = int(order)
-        lam = np.zeros(0) if lam is None else np.atleast_1d(_arrays.vector("lam", lam))
-        m = 2 * n
-        empty = np.zeros(0)
-        super().__init__(
-            A_r=reference.A, b_r=reference.b, c_r=reference.c, order=n, lam=lam,
-            dt=_arrays.scalar("dt", dt),
-            tube=_tube(tube),
-            gamma_i=_arrays.gain("gamma_i", gamma_i, m),
-            gamma_p=_arrays.gain("gamma_p", gamma_p, m),
-            gamma_c=_arrays.scalar("gamma_c", gamma_c),
-            eps=_arrays.scalar("eps", eps),
-            sign=_sign(sign),
-            theta0=empty if theta0 is None else _arrays.vector("theta0", theta0, m),
-            theta_c0=_arrays.scalar("theta_c0", theta_c0),
-            xr0=empty if xr0 is None else _arrays.vector("xr0", xr0, reference.order),
-            options=_options(m, **robust),
-        )
-        self.reference = reference
-        self._finish_init(dict(reference=reference, order=order, lam=lam, dt=dt, tube=tube,
-                               gamma_i=gamma_i, gamma_p=gamma_p, gamma_c=gamma_c, eps=eps,
-                               theta0=theta0, theta_c0=theta_c0, sign=sign, xr0=xr0, **robust),
-                          strict)
+        n = _params.integer("order", config["order"], _params.BY_NAME["order"].expect,
+                            floats=False)
+        if n < 1:  # the shapes below need it; the core would say so too
+            raise InvalidParameterError("order", f"must be an integer >= 1, got {n}")
+        super().__init__(reference.A, reference.b, reference.c, n,
+                         _params.core_parameters("output", config, n=n, m=2 * n,
+                                                 nr=reference.order))
+        self._finish_init(reference, config)
+
+    __init__.__signature__ = _params.signature("output")
 
     def __repr__(self):
         return (f"OutputFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
                 f"lam={self.lam.tolist()}, sign={self.sign}, eps={self.eps})")
 
 
-StateFeedbackTMRAC.__doc__ = StateFeedbackTMRAC.__doc__.replace("    {robust}\n", _ROBUST_DOC.lstrip("\n"))
+_COMMON = [p.name for p in _params.params("output") if p.name not in ("order", "lam", "sign")
+           and not p.keyword_only]
+StateFeedbackTMRAC.__doc__ = StateFeedbackTMRAC.__doc__.replace(
+    "{parameters}", _params.docs(p.name for p in _params.params("state")))
+OutputFeedbackTMRAC.__doc__ = OutputFeedbackTMRAC.__doc__.replace("{parameters}", "\n".join([
+    _params.docs(["order", "lam"]),
+    f"    {', '.join(_COMMON)}",
+    "        As for :class:`StateFeedbackTMRAC`, with matrices of size ``2n``.",
+    f"    {', '.join(p.name for p in _params.params('output') if p.keyword_only)}",
+    "        Robust terms, as for :class:`StateFeedbackTMRAC` (``|e|`` in place of ``|S|``).",
+    _params.docs(["sign"])]))

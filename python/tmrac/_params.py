@@ -1,0 +1,260 @@
+r"""The controllers' parameters, each declared once.
+
+From :data:`PARAMS` come the controllers' signatures and the keyword checks (``signature``),
+the conversion into the C++ parameter structs (``core_parameters``), the TOML reader's keys
+and types (``config_keys``, ``Param.kind``), the sweepable keys (``sweepable``) and the
+docstrings' parameter sections (``docs``).
+
+Python converts each value and checks its shape, with the parameter's name; the C++ core
+judges the values (signs of gains, SPD, Hurwitz, ranges, ``sign`` = ±1, ...).
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _arrays, _core
+from ._errors import InvalidParameterError
+
+REQUIRED = inspect.Parameter.empty
+
+
+@dataclass(frozen=True)
+class Param:
+    """One controller parameter.
+
+    ``kind`` says how a value is converted (and read from TOML): ``float``, ``gain`` (a
+    number times I, or a matrix), ``vector``, ``tube``, ``int``, ``bool``, ``box``.
+    ``size`` is the shape a gain or vector must have: ``n`` (the order), ``m`` (the
+    regressor size), ``nr`` (the reference model's order) or ``""`` (the core judges it).
+    ``field`` is the attribute of ``_core.*Parameters`` it fills (dotted for nested; a
+    tuple for one value given as two; ``None`` for none). ``kinds`` the controllers that
+    take it. ``doc`` the numpydoc entry: its type, then the description.
+    """
+
+    name: str
+    kind: str
+    doc: str
+    default: object = REQUIRED
+    size: str = ""
+    field: object = "="
+    kinds: tuple = ("state", "output")
+    sweepable: bool = False
+    in_config: bool = True
+    keyword_only: bool = False
+    expect: str = ""  # for int: what the message says is expected
+
+    @property
+    def target(self):
+        return self.name if self.field == "=" else self.field
+
+
+def _robust(name, kind, doc, default, **kw):
+    return Param(name, kind, doc, default, keyword_only=True, **kw)
+
+
+PARAMS = (
+    Param("order", "int", "int\n    ``n``, the degree of the plant's denominator.",
+          field=None, kinds=("output",), expect="must be an integer >= 1"),
+    Param("lam", "vector", "array_like, shape (n,)\n"
+          r"    :math:`\lambda(s)`, monic Hurwitz of degree ``n - 1`` (highest power first);" "\n"
+          "    ``None`` or ``[1]`` for ``n = 1`` (no filters).", kinds=("output",),
+          sweepable=True),
+    Param("dt", "float", "float\n    Controller step :math:`h` [s], > 0."),
+    Param("tube", "tube", "(float, float) or None\n"
+          r"    Band :math:`[u_c^-, u_c^+]`. ``None`` gives classical MRAC" "\n"
+          r"    (:math:`u_c \equiv 0`, :math:`\theta_c` unused).", sweepable=True),
+    Param("gamma_i", "gain", "float or array_like, shape (n+1, n+1)\n"
+          r"    Integral gain :math:`\Gamma_I = \Gamma_I^T > 0`; a scalar means a multiple of I.",
+          size="m", sweepable=True),
+    Param("gamma_p", "gain", "float or array_like, shape (n+1, n+1)\n"
+          r"    Proportional gain :math:`\Gamma_p = \Gamma_p^T \ge 0`; default 0.", 0.0,
+          size="m", sweepable=True),
+    Param("gamma_c", "float", "float\n"
+          r"    :math:`\theta_c` adaptation gain, > 0; default 1.", 1.0, sweepable=True),
+    Param("eps", "float", "float\n"
+          r"    Lower bound :math:`\epsilon` on :math:`|\theta_r^*|`, > 0; default 0.5.", 0.5,
+          sweepable=True),
+    Param("Q", "gain", "float or array_like, shape (n, n)\n"
+          r"    Lyapunov weight :math:`Q = Q^T > 0` in :math:`A_r^T P + P A_r + Q = 0`; default I.",
+          None, size="n", kinds=("state",), sweepable=True),
+    Param("theta0", "vector", "array_like, shape (n+1,), optional\n"
+          r"    Initial integral state :math:`\theta_I(0)`; default 0.", None, size="m",
+          sweepable=True),
+    Param("theta_c0", "float", "float\n"
+          r"    Initial :math:`\theta_c`, default 0, clipped into :math:`s(1+\theta_c) \ge \epsilon`"
+          "\n    (SPEC §5); the value used is ``theta_c_state`` after construction.", 0.0,
+          sweepable=True),
+    Param("sign", "int", "{+1, -1}\n"
+          r"    :math:`s = \mathrm{sign}(\theta_r^*)` (output feedback: "
+          r":math:`\mathrm{sign}(k_p / k_r)`); default +1.", 1, sweepable=True,
+          expect="must be +1 or -1"),
+    Param("xr0", "vector", "array_like, shape (n,), optional\n"
+          "    Initial reference state; default 0.", None, size="nr", sweepable=True),
+    Param("strict", "bool", "bool\n"
+          "    If true, :meth:`step` raises :class:`BadSampleError` for a sample it rejects\n"
+          "    (non-finite input or output) instead of only setting ``status``; the state is\n"
+          "    untouched either way. Default false: the real-time call never raises.", False,
+          field=None, in_config=False),
+    _robust("parametrization", "int", "{1, 2}\n"
+            r"    1 (default): :math:`u_c` in the regressor through :math:`\theta_c` (Theorems 1, 2)."
+            "\n    2: :math:`u_c` treated as a bounded disturbance (Section 4.8 (ii)): no\n"
+            r"    :math:`\theta_c`, no projection, :math:`u_a = \theta^T\omega`," "\n"
+            r"    :math:`u_c = \mathrm{clamp}(-u_a, u_c^-, u_c^+)`.", 1, expect="must be 1 or 2"),
+    _robust("sigma", "float", "float\n"
+            r"    Fixed :math:`\sigma`-modification: :math:`-\sigma\Gamma_I\theta_I` in" "\n"
+            r"    :math:`\dot\theta_I`; default 0 (off).", 0.0, field="robust.sigma"),
+    _robust("sigma0", "float", "float\n"
+            r"    Switching :math:`\sigma`: leakage 0 while :math:`|\theta_I| \le M_0`, rising "
+            "linearly to\n"
+            r"    :math:`\sigma_0` at :math:`2M_0`, :math:`\sigma_0` beyond; ``sigma0 = 0`` is off.",
+            0.0, field="robust.sigma0"),
+    _robust("M0", "float", "float\n    The threshold :math:`M_0` of switching :math:`\\sigma`.",
+            0.0, field="robust.M0"),
+    _robust("nu", "float", "float\n"
+            r"    e-modification: leakage :math:`\nu|S|` (``|e|`` for output feedback); default 0.",
+            0.0, field="robust.nu"),
+    _robust("dead_zone", "float", "float\n"
+            r"    :math:`g_0 \ge 0`: the adaptation (both :math:`\theta_I` and :math:`\theta_c`) sees"
+            "\n"
+            r"    :math:`S \mp g_0` outside :math:`|S| \le g_0` and 0 inside; default 0.", 0.0,
+            field="robust.dead_zone"),
+    _robust("theta_max", "float", "float\n"
+            r"    Projection of :math:`\theta_I` onto the ball :math:`|\theta_I| \le M` after each"
+            "\n    update; default ``inf`` (off). ``theta0`` must lie inside.", np.inf,
+            field="robust.ball_radius"),
+    _robust("theta_box", "box", "(lower, upper), optional\n"
+            r"    Projection of :math:`\theta_I` onto a box (component-wise clip), arrays of size m.",
+            None, size="m", field=("robust.box_lower", "robust.box_upper"), in_config=False),
+    _robust("u_max", "float", "float\n"
+            r"    Actuator limit: the returned ``u`` is clipped to :math:`|u| \le u_{max}`; default "
+            "inf.\n    ``u_command`` holds the value before the limit.", np.inf),
+    _robust("hedge", "bool", "bool\n"
+            r"    With a finite ``u_max``: add :math:`(u - u_{command})/\hat\theta_r` to the "
+            "reference\n"
+            "    model's input, so the tracking error the adaptation sees excludes what the "
+            "actuator\n"
+            r"    could not deliver (pseudo-control hedging). :math:`\hat\theta_r = 1 + \theta_c` "
+            "when\n"
+            r"    :math:`\theta_c` is adapted, else the r-gain clipped to :math:`s\hat\theta_r \ge"
+            "\n"
+            r"    \epsilon`. Default true.", True),
+)
+BY_NAME = {p.name: p for p in PARAMS}
+
+
+def params(kind):
+    """The parameters of a ``"state"`` or ``"output"`` controller, in signature order."""
+    return [p for p in PARAMS if kind in p.kinds]
+
+
+def signature(kind):
+    """The controller's ``__init__`` signature: ``self, reference``, then :func:`params`."""
+    P = inspect.Parameter
+    out = [P("self", P.POSITIONAL_OR_KEYWORD), P("reference", P.POSITIONAL_OR_KEYWORD)]
+    for p in params(kind):
+        out.append(P(p.name, P.KEYWORD_ONLY if p.keyword_only else P.POSITIONAL_OR_KEYWORD,
+                     default=p.default))
+    return inspect.Signature(out)
+
+
+def bind(kind, args, kwargs):
+    """Every parameter's value (defaults filled in) for a call ``__init__(*args, **kwargs)``;
+    a TypeError for a missing or unknown argument, as for any Python function."""
+    bound = signature(kind).bind(None, *args, **kwargs)
+    bound.apply_defaults()
+    out = dict(bound.arguments)
+    del out["self"]
+    return out
+
+
+def config_keys(kind):
+    """The TOML ``[controller]`` keys of a controller kind (besides ``kind`` itself)."""
+    return tuple(p.name for p in params(kind) if p.in_config)
+
+
+def sweepable(kind):
+    """The ``[controller]`` keys a ``[sweep]`` may vary (not dt or order: one per batch)."""
+    return tuple(p.name for p in params(kind) if p.sweepable)
+
+
+# --- conversion ---------------------------------------------------------------------------------
+
+def tube(value, name="tube"):
+    """``None``, or ``(lower, upper)`` as floats."""
+    if value is None:
+        return None
+    try:
+        lower, upper = value
+    except (TypeError, ValueError) as exc:
+        raise InvalidParameterError(name, f"expected (lower, upper) or None, got {value!r}") \
+            from exc
+    return (_arrays.scalar(name, lower), _arrays.scalar(name, upper))
+
+
+def integer(name, value, expect, floats=True):
+    """``value`` as an int if it is an integral number (not a bool; a float only if
+    ``floats``)."""
+    types = (int, np.integer) + ((float, np.floating) if floats else ())
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, types) \
+            or not float(value).is_integer():
+        raise InvalidParameterError(name, f"{expect}, got {value!r}")
+    return int(value)
+
+
+def convert(p, value, sizes):
+    """``value`` of parameter ``p`` converted for the core; ``sizes`` maps n, m, nr."""
+    size = sizes.get(p.size)
+    if p.kind == "float":
+        return _arrays.scalar(p.name, value)
+    if p.kind == "gain":
+        return np.zeros((0, 0)) if value is None else _arrays.gain(p.name, value, size)
+    if p.kind == "vector":
+        return np.zeros(0) if value is None else _arrays.vector(p.name, value, size)
+    if p.kind == "tube":
+        return tube(value, p.name)
+    if p.kind == "int":
+        return integer(p.name, value, p.expect)
+    if p.kind == "bool":
+        if not isinstance(value, (bool, np.bool_)):
+            raise InvalidParameterError(p.name, f"must be True or False, got {value!r}")
+        return bool(value)
+    if value is None:  # box
+        return np.zeros(0), np.zeros(0)
+    try:
+        lower, upper = value
+    except (TypeError, ValueError) as exc:
+        raise InvalidParameterError(p.name, "expected (lower, upper)") from exc
+    return (_arrays.vector(f"{p.name} lower", np.broadcast_to(lower, (size,)), size),
+            _arrays.vector(f"{p.name} upper", np.broadcast_to(upper, (size,)), size))
+
+
+def core_parameters(kind, values, **sizes):
+    """The ``_core.StateFeedbackParameters`` / ``OutputFeedbackParameters`` for ``values``
+    (by parameter name, as :func:`bind` gives them)."""
+    out = (_core.StateFeedbackParameters if kind == "state" else _core.OutputFeedbackParameters)()
+    for p in params(kind):
+        if p.target is None:
+            continue
+        value = convert(p, values[p.name], sizes)
+        for target, v in zip(*((p.target, value) if isinstance(p.target, tuple)
+                               else ((p.target,), (value,)))):
+            obj, _, attr = target.rpartition(".")
+            setattr(getattr(out, obj) if obj else out, attr, v)
+    return out
+
+
+# --- docstrings ---------------------------------------------------------------------------------
+
+def docs(names, indent="    "):
+    """The numpydoc entries of the parameters ``names``, indented for a class docstring."""
+    lines = []
+    for name in names:
+        p = BY_NAME[name]
+        kind_, _, text = p.doc.partition("\n")
+        lines.append(f"{indent}{name} : {kind_}")
+        lines += [indent + ln for ln in text.splitlines()]
+    return "\n".join(lines)
