@@ -68,9 +68,9 @@ auto get(F f) {
 
 // ---- result arrays ----------------------------------------------------------------------------
 
-//! Keeps the memory of dropped result arrays for the next ones: a fresh array's pages
-//! fault in on first touch (the kernel zeroing each), which costs more than recording
-//! into it. Holds at most kMaxBytes; larger blocks go straight back to the allocator.
+//! Keeps the memory of dropped result arrays for the next ones: a fresh array's pages fault
+//! in on first touch (the kernel zeroing each), which costs more than recording into it.
+//! Holds at most kMaxBytes (oldest dropped first); larger blocks go back to the allocator.
 class ArrayPool {
  public:
   static constexpr std::size_t kMaxBytes = std::size_t{256} << 20;
@@ -80,26 +80,19 @@ class ArrayPool {
   }
   double* take(std::size_t count) {
     std::lock_guard<std::mutex> lock(mutex_);
-    for (auto it = free_.begin(); it != free_.end(); ++it) {
-      if (it->second == count) {
-        double* p = it->first;
-        cached_ -= count;
-        free_.erase(it);
-        return p;
-      }
-    }
-    return new double[count];  // every entry is written before the array is returned
+    const auto it = std::find_if(free_.begin(), free_.end(), [&](auto& b) { return b.second == count; });
+    if (it == free_.end()) return new double[count];  // every entry is written before use
+    double* p = it->first;
+    cached_ -= count, free_.erase(it);
+    return p;
   }
   void give(double* data, std::size_t count) {
-    std::vector<double*> drop;
-    {
+    std::vector<double*> drop{data};
+    if (count * sizeof(double) <= kMaxBytes) {
       std::lock_guard<std::mutex> lock(mutex_);
-      free_.emplace_back(data, count);
-      cached_ += count;
-      while (cached_ * sizeof(double) > kMaxBytes) {  // oldest first
-        drop.push_back(free_.front().first);
-        cached_ -= free_.front().second;
-        free_.erase(free_.begin());
+      drop.clear(), free_.emplace_back(data, count), cached_ += count;
+      for (; cached_ * sizeof(double) > kMaxBytes; free_.erase(free_.begin())) {
+        drop.push_back(free_.front().first), cached_ -= free_.front().second;
       }
     }
     for (double* p : drop) delete[] p;
@@ -116,12 +109,12 @@ class ArrayPool {
 py::array_t<double> pooled(std::vector<py::ssize_t> shape) {
   std::size_t count = 1;
   for (auto d : shape) count *= static_cast<std::size_t>(d);
-  auto* owned = new std::pair<double*, std::size_t>(nullptr, std::max<std::size_t>(count, 1));
+  using Block = std::pair<double*, std::size_t>;
+  auto* owned = new Block(nullptr, std::max<std::size_t>(count, 1));
   owned->first = ArrayPool::instance().take(owned->second);
   py::capsule owner(owned, [](void* p) {
-    auto* o = static_cast<std::pair<double*, std::size_t>*>(p);
-    ArrayPool::instance().give(o->first, o->second);
-    delete o;
+    ArrayPool::instance().give(static_cast<Block*>(p)->first, static_cast<Block*>(p)->second);
+    delete static_cast<Block*>(p);
   });
   return py::array_t<double>(std::move(shape), owned->first, owner);
 }
@@ -195,13 +188,9 @@ Rec make_record(const std::array<double*, 12>& ptr, Eigen::Index rows, Eigen::In
                 Eigen::Index n_plant, std::index_sequence<K...>) {
   constexpr auto& t = Signals<Rec>::table;
   auto field = [&](auto k) {
-    double* p = ptr[k];
-    const Eigen::Index r = p ? rows : 0;
-    if constexpr (t[k].width == kOne) {
-      return Eigen::Map<VectorXd>(p, r);
-    } else {
-      return Eigen::Map<tmrac::RowMatrix>(p, r, width(t[k].width, n, n_plant));
-    }
+    const Eigen::Index r = ptr[k] ? rows : 0;
+    if constexpr (t[k].width == kOne) return Eigen::Map<VectorXd>(ptr[k], r);
+    else return Eigen::Map<tmrac::RowMatrix>(ptr[k], r, width(t[k].width, n, n_plant));
   };
   return Rec{field(std::integral_constant<std::size_t, K>{})...};
 }
@@ -220,27 +209,20 @@ struct order_of<SFN<N>> : std::integral_constant<int, N> {};
 template <int N>
 struct order_of<OFN<N>> : std::integral_constant<int, N> {};
 
-//! Runs simulate() on a controller, with the plant at the same fixed order
-//! when it has one (a plant with unmodelled dynamics stays dynamic).
-template <class Ctrl, class... Args>
-void run_on(Ctrl& ctrl, tmrac::LinearPlant<kDyn>& plant, Args&&... args) {
-  constexpr int N = order_of<Ctrl>::value;
-  if constexpr (N != kDyn) {
-    if (plant.order() == N) {
-      tmrac::LinearPlant<N> fixed(plant);
-      tmrac::simulate(fixed, ctrl, std::forward<Args>(args)...);
-      return;
-    }
-  }
-  tmrac::simulate(plant, ctrl, std::forward<Args>(args)...);
-}
-
 //! A step counter another Python thread can read while simulate() runs.
 struct Progress {
   std::atomic<long long> steps{0};
 };
 
-//! What a run needs besides the controller and its signals.
+tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs, Progress* progress) {
+  tmrac::SimulationOptions o;
+  o.progress = progress ? &progress->steps : nullptr;
+  o.record_every = record_every, o.max_abs = max_abs;
+  tmrac::detail::check_options(o);
+  return o;
+}
+
+//! What a run needs besides the controller and its signals (c empty for state feedback).
 struct Run {
   const MatrixXd& A;
   const VectorXd &b, &c, &x0;
@@ -249,46 +231,55 @@ struct Run {
   const tmrac::StateSpace* modelled;
 };
 
-tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs, Progress* progress) {
-  tmrac::SimulationOptions o;
-  if (progress) o.progress = &progress->steps;
-  o.record_every = record_every;
-  o.max_abs = max_abs;
-  tmrac::detail::check_options(o);
-  return o;
-}
-
+//! Runs simulate() on the held controller, with the plant at the same fixed order
+//! when it has one (a plant with unmodelled dynamics stays dynamic).
 template <class H>
 void run_held(H& held, const Run& p, const CRefV& r, const CRefV& lo, const CRefV& hi,
               const CRefV& d, RecordOf<H>& rec) {
   held.visit([&](auto& ctrl) {
-    if constexpr (kSF<H>) {
-      tmrac::LinearPlant<kDyn> plant(p.A, p.b, ctrl.dt(), p.x0);
-      run_on(ctrl, plant, r, lo, hi, d, rec, p.opt);
-    } else {
-      tmrac::LinearPlant<kDyn> plant(p.A, p.b, ctrl.dt(), p.x0, p.c);
-      run_on(ctrl, plant, r, lo, hi, d, rec, p.allow_nonminimum_phase, p.opt, p.modelled);
+    auto go = [&](auto& plant) {
+      if constexpr (kSF<H>) tmrac::simulate(plant, ctrl, r, lo, hi, d, rec, p.opt);
+      else tmrac::simulate(plant, ctrl, r, lo, hi, d, rec, p.allow_nonminimum_phase, p.opt, p.modelled);
+    };
+    tmrac::LinearPlant<kDyn> plant(p.A, p.b, ctrl.dt(), p.x0, p.c);
+    constexpr int N = order_of<std::decay_t<decltype(ctrl)>>::value;
+    if constexpr (N != kDyn) {
+      if (plant.order() == N) {
+        tmrac::LinearPlant<N> fixed(plant);
+        return go(fixed);
+      }
     }
+    go(plant);
   });
 }
 
-//! One run; returns the signals named (read-only pooled arrays).
-template <class H>
-py::dict simulate_one(H& held, Run p, const CRefV& r, const CRefV& lo, const CRefV& hi,
-                      const CRefV& d, const std::vector<std::string>& signals) {
-  using Rec = RecordOf<H>;
-  const Eigen::Index rows = tmrac::recorded_rows(r.size(), p.opt), n = held.order();
-  std::array<double*, 12> ptr{};
+//! Pooled arrays (shape lead + the signal's width) for the signals named, in `out`;
+//! their data in ptr, by the signal's index in the table.
+template <class Rec>
+py::dict allocate(const std::vector<std::string>& signals, const std::vector<py::ssize_t>& lead,
+                  Eigen::Index n, Eigen::Index n_plant, std::array<double*, 12>& ptr, bool frozen) {
   py::dict out;
   for (const auto& name : signals) {
     const std::size_t k = signal_index<Rec>(name);
     if (ptr[k]) continue;
+    auto shape = lead;
     const Width w = Signals<Rec>::table[k].width;
-    auto a = w == kOne ? pooled({rows}) : pooled({rows, width(w, n, p.A.rows())});
-    ptr[k] = a.mutable_data();
-    out[Signals<Rec>::table[k].name] = read_only(std::move(a));
+    if (w != kOne) shape.push_back(width(w, n, n_plant));
+    py::array a = pooled(std::move(shape));
+    ptr[k] = static_cast<double*>(a.mutable_data());
+    out[name.c_str()] = frozen ? read_only(a) : a;
   }
-  auto rec = make_record<Rec>(ptr, rows, n, p.A.rows());
+  return out;
+}
+
+//! One run; returns the signals named (read-only).
+template <class H>
+py::dict simulate_one(H& held, const Run& p, const CRefV& r, const CRefV& lo, const CRefV& hi,
+                      const CRefV& d, const std::vector<std::string>& signals) {
+  const py::ssize_t rows = tmrac::recorded_rows(r.size(), p.opt), n = held.order();
+  std::array<double*, 12> ptr{};
+  py::dict out = allocate<RecordOf<H>>(signals, {rows}, n, p.A.rows(), ptr, true);
+  auto rec = make_record<RecordOf<H>>(ptr, rows, n, p.A.rows());
   py::gil_scoped_release release;
   run_held(held, p, r, lo, hi, d, rec);
   return out;
@@ -299,11 +290,9 @@ template <class H>
 py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>& A,
                        const std::vector<VectorXd>& b, const std::vector<VectorXd>& c,
                        const std::vector<VectorXd>& x0, const CRefRM& r, const CRefRM& lower,
-                       const CRefRM& upper, const CRefRM& d,
-                       const std::vector<std::string>& signals, unsigned n_threads,
-                       bool allow_nonminimum_phase, double max_abs) {
+                       const CRefRM& upper, const CRefRM& d, const std::vector<std::string>& signals,
+                       unsigned n_threads, bool allow_nonminimum_phase, double max_abs) {
   using Rec = RecordOf<H>;
-  constexpr auto& table = Signals<Rec>::table;
   const std::size_t cases = ctrls.size();
   if (A.size() != cases || b.size() != cases || x0.size() != cases || (!kSF<H> && c.size() != cases)) {
     throw tmrac::InvalidParameter("plants", "need one plant per controller");
@@ -327,47 +316,39 @@ py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>
   }
   const py::ssize_t steps = r.cols(), n = cases ? ctrls[0]->order() : 0, nc = cases;
   const auto opt = options(1, max_abs, nullptr);
+  std::array<double*, 12> base{};
+  py::dict out = allocate<Rec>(signals, {nc, steps}, n, n, base, false);
   // u and e feed the metrics, so they are recorded (into scratch) even when not kept.
   const std::size_t k_u = signal_index<Rec>("u"), k_e = signal_index<Rec>("e");
-  std::array<double*, 12> base{};
-  py::dict out;
-  for (const auto& name : signals) {
-    const std::size_t k = signal_index<Rec>(name);
-    if (base[k]) continue;
-    auto a = table[k].width == kOne ? pooled({nc, steps}) : pooled({nc, steps, width(table[k].width, n, n)});
-    base[k] = a.mutable_data();
-    out[table[k].name] = a;
+  const char* metric[] = {"effort", "peak_abs_u", "final_abs_e", "rms_e"};
+  double* m_out[4];
+  for (int j = 0; j < 4; ++j) {
+    py::array_t<double> a(nc);
+    m_out[j] = a.mutable_data(), out[metric[j]] = a;
   }
-  std::array<py::array_t<double>, 4> metrics{pooled({nc}), pooled({nc}), pooled({nc}), pooled({nc})};
-  std::array<double*, 4> m_out{};
-  for (std::size_t j = 0; j < 4; ++j) m_out[j] = metrics[j].mutable_data();
-  {
-    py::gil_scoped_release release;
-    tmrac::parallel_for(cases, n_threads, [&](std::size_t i) {
-      std::vector<std::unique_ptr<double[]>> scratch;
-      std::array<double*, 12> ptr{};
-      for (std::size_t k = 0; k < table.size(); ++k) {
-        const Eigen::Index w = width(table[k].width, n, n);
-        if (base[k]) {
-          ptr[k] = base[k] + static_cast<Eigen::Index>(i) * steps * w;
-        } else if (k == k_u || k == k_e) {
-          scratch.emplace_back(new double[static_cast<std::size_t>(steps * w)]);  // no zero-fill
-          ptr[k] = scratch.back().get();
-        }
+  py::gil_scoped_release release;
+  tmrac::parallel_for(cases, n_threads, [&](std::size_t i) {
+    std::vector<std::unique_ptr<double[]>> scratch;
+    std::array<double*, 12> ptr{};
+    for (std::size_t k = 0; k < ptr.size(); ++k) {
+      const Eigen::Index w = width(Signals<Rec>::table[k].width, n, n);
+      if (base[k]) {
+        ptr[k] = base[k] + static_cast<Eigen::Index>(i) * steps * w;
+      } else if (k == k_u || k == k_e) {
+        scratch.emplace_back(new double[static_cast<std::size_t>(steps * w)]);  // no zero-fill
+        ptr[k] = scratch.back().get();
       }
-      auto rec = make_record<Rec>(ptr, steps, n, n);
-      auto row = [&](const CRefRM& m) {
-        return m.rows() == 0 ? VectorXd() : VectorXd(m.row(m.rows() == 1 ? 0 : i).transpose());
-      };
-      static const VectorXd none;
-      const Run p{A[i], b[i], kSF<H> ? none : c[i], x0[i], allow_nonminimum_phase, opt, nullptr};
-      run_held(*ctrls[i], p, row(r), row(lower), row(upper), row(d), rec);
-      const auto m = tmrac::run_metrics(rec.u, rec.e, ctrls[i]->dt());
-      m_out[0][i] = m.effort, m_out[1][i] = m.peak_abs_u, m_out[2][i] = m.final_abs_e, m_out[3][i] = m.rms_e;
-    });
-  }
-  const char* names[] = {"effort", "peak_abs_u", "final_abs_e", "rms_e"};
-  for (std::size_t j = 0; j < 4; ++j) out[names[j]] = metrics[j];
+    }
+    auto rec = make_record<Rec>(ptr, steps, n, n);
+    auto row = [&](const CRefRM& m) {
+      return m.rows() == 0 ? VectorXd() : VectorXd(m.row(m.rows() == 1 ? 0 : i).transpose());
+    };
+    static const VectorXd none;
+    const Run p{A[i], b[i], kSF<H> ? none : c[i], x0[i], allow_nonminimum_phase, opt, nullptr};
+    run_held(*ctrls[i], p, row(r), row(lower), row(upper), row(d), rec);
+    const auto m = tmrac::run_metrics(rec.u, rec.e, ctrls[i]->dt());
+    m_out[0][i] = m.effort, m_out[1][i] = m.peak_abs_u, m_out[2][i] = m.final_abs_e, m_out[3][i] = m.rms_e;
+  });
   return out;
 }
 
@@ -390,105 +371,91 @@ py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower,
 
 // ---- the classes ------------------------------------------------------------------------------
 
+//! Read-only properties of the held controller: names and getters f(controller).
+template <class H, class Class, class... F>
+void properties(Class& cls, std::pair<const char*, F>... p) {
+  (cls.def_property_readonly(p.first, [f = p.second](const H& h) {
+    return h.visit([&](const auto& c) { return f(c); });
+  }), ...);
+}
+template <class F>
+std::pair<const char*, F> prop(const char* name, F f) { return {name, f}; }
+#define TMRAC_GET(name, ...) prop(name, [](const auto& c) { return __VA_ARGS__; })
+
 //! What both controllers bind alike: reset, band, configuration, the last
 //! step's shared signals, the carried state and its save/restore.
 template <class Class>
 void bind_common(Class& cls) {
   using H = typename Class::type;
-  auto vec = [](const auto& v) { return VectorXd(v); };
-  // A bound call that does nothing: the binding floor the benchmarks compare step() with.
+  properties<H>(cls, TMRAC_GET("order", c.order()), TMRAC_GET("dt", c.dt()),
+      TMRAC_GET("tube_enabled", c.tube_enabled()), TMRAC_GET("sign", c.sign()),
+      TMRAC_GET("_band", std::make_pair(c.band().lower, c.band().upper)),
+      TMRAC_GET("eps", c.eps()), TMRAC_GET("A_r", c.reference().A),
+      TMRAC_GET("b_r", c.reference().b), TMRAC_GET("Phi_r", MatrixXd(c.reference_discrete().Phi())),
+      TMRAC_GET("Gamma_r", VectorXd(c.reference_discrete().Gamma())),
+      TMRAC_GET("status", c.status()), TMRAC_GET("parametrization", c.parametrization()),
+      TMRAC_GET("u_max", c.u_max()), TMRAC_GET("u_command", c.u_command()),
+      TMRAC_GET("hedge", c.hedge()), TMRAC_GET("omega", VectorXd(c.omega())),
+      TMRAC_GET("eta", VectorXd(c.eta())), TMRAC_GET("theta", VectorXd(c.theta())),
+      TMRAC_GET("theta_c", c.theta_c()), TMRAC_GET("v", c.v()), TMRAC_GET("ua", c.ua()),
+      TMRAC_GET("uc", c.uc()), TMRAC_GET("u", c.u()), TMRAC_GET("xr_state", VectorXd(c.xr_state())),
+      TMRAC_GET("theta_i_state", VectorXd(c.theta_i_state())),
+      TMRAC_GET("theta_c_state", c.theta_c_state()));
+  // _noop: a bound call that does nothing, the binding floor the benchmarks compare step() with.
   cls.def("_noop", [](const H&) {})
       .def("reset", [](H& h) { h.visit([](auto& c) { c.reset(); }); },
            "Back to the initial state given at construction.")
-      .def("_set_band",
-           [](H& h, double lower, double upper) {
+      .def("_set_band", [](H& h, double lower, double upper) {
              return h.visit([&](auto& c) { return c.set_band(lower, upper); });
-           },
-           py::arg("lower"), py::arg("upper"))
-      .def_property_readonly("order", get<H>([](const auto& c) { return c.order(); }))
-      .def_property_readonly("dt", get<H>([](const auto& c) { return c.dt(); }))
-      .def_property_readonly("tube_enabled", get<H>([](const auto& c) { return c.tube_enabled(); }))
-      .def_property_readonly("_band", get<H>([](const auto& c) {
-                               return std::make_pair(c.band().lower, c.band().upper);
-                             }))
-      .def_property_readonly("sign", get<H>([](const auto& c) { return c.sign(); }))
-      .def_property_readonly("eps", get<H>([](const auto& c) { return c.eps(); }))
-      .def_property_readonly("A_r", get<H>([](const auto& c) { return c.reference().A; }))
-      .def_property_readonly("b_r", get<H>([](const auto& c) { return c.reference().b; }))
-      .def_property_readonly("Phi_r", get<H>([](const auto& c) { return MatrixXd(c.reference_discrete().Phi()); }))
-      .def_property_readonly("Gamma_r", get<H>([vec](const auto& c) { return vec(c.reference_discrete().Gamma()); }))
-      .def_property_readonly("status", get<H>([](const auto& c) { return c.status(); }))
-      .def_property_readonly("parametrization", get<H>([](const auto& c) { return c.parametrization(); }))
-      .def_property_readonly("u_max", get<H>([](const auto& c) { return c.u_max(); }))
-      .def_property_readonly("u_command", get<H>([](const auto& c) { return c.u_command(); }))
-      .def_property_readonly("hedge", get<H>([](const auto& c) { return c.hedge(); }))
-      .def_property_readonly("omega", get<H>([vec](const auto& c) { return vec(c.omega()); }))
-      .def_property_readonly("eta", get<H>([vec](const auto& c) { return vec(c.eta()); }))
-      .def_property_readonly("theta", get<H>([vec](const auto& c) { return vec(c.theta()); }))
-      .def_property_readonly("theta_c", get<H>([](const auto& c) { return c.theta_c(); }))
-      .def_property_readonly("v", get<H>([](const auto& c) { return c.v(); }))
-      .def_property_readonly("ua", get<H>([](const auto& c) { return c.ua(); }))
-      .def_property_readonly("uc", get<H>([](const auto& c) { return c.uc(); }))
-      .def_property_readonly("u", get<H>([](const auto& c) { return c.u(); }))
-      .def_property_readonly("xr_state", get<H>([vec](const auto& c) { return vec(c.xr_state()); }))
-      .def_property_readonly("theta_i_state", get<H>([vec](const auto& c) { return vec(c.theta_i_state()); }))
-      .def_property_readonly("theta_c_state", get<H>([](const auto& c) { return c.theta_c_state(); }))
-      .def("_get_state", get<H>([](const auto& c) {
-             const tmrac::ControllerState s = c.state();
-             return py::make_tuple(s.xr, s.theta_i, s.theta_c, s.x1, s.x2, s.u, s.band.lower, s.band.upper);
-           }))
-      .def(
-          "_set_state",
-          [](H& h, const VectorXd& xr, const VectorXd& theta_i, double theta_c, const VectorXd& x1,
-             const VectorXd& x2, double u, double lower, double upper) {
-            const tmrac::ControllerState s{xr, theta_i, theta_c, x1, x2, u, {lower, upper}};
-            h.visit([&](auto& c) { c.set_state(s); });
-          },
-          py::arg("xr"), py::arg("theta_i"), py::arg("theta_c"), py::arg("x1"), py::arg("x2"),
-          py::arg("u"), py::arg("lower"), py::arg("upper"));
+           }, py::arg("lower"), py::arg("upper"))
+      .def("_get_state", [](const H& h) {
+             const tmrac::ControllerState s = h.visit([](const auto& c) { return c.state(); });
+             return py::make_tuple(s.xr, s.theta_i, s.theta_c, s.x1, s.x2, s.u, s.band.lower,
+                                   s.band.upper);
+           })
+      .def("_set_state", [](H& h, const VectorXd& xr, const VectorXd& theta_i, double theta_c,
+                            const VectorXd& x1, const VectorXd& x2, double u, double lower,
+                            double upper) {
+             const tmrac::ControllerState s{xr, theta_i, theta_c, x1, x2, u, {lower, upper}};
+             h.visit([&](auto& c) { c.set_state(s); });
+           }, py::arg("xr"), py::arg("theta_i"), py::arg("theta_c"), py::arg("x1"), py::arg("x2"),
+           py::arg("u"), py::arg("lower"), py::arg("upper"));
 }
 
 //! A controller's parameter struct, settable field by field (tmrac/_params.py names the fields).
 template <class P>
 py::class_<P> bind_parameters(py::module_& m, const char* name) {
   using Tube = std::optional<std::pair<double, double>>;
-  py::class_<P> cls(m, name, "The C++ parameter struct (filled by tmrac._params).");
-  cls.def(py::init<>())
-      .def_readwrite("dt", &P::dt)
-      .def_property(
-          "tube", [](const P& p) { return p.tube ? Tube({p.band.lower, p.band.upper}) : Tube(); },
-          [](P& p, const Tube& t) { p.tube = t.has_value(), p.band = t ? tmrac::Band{t->first, t->second} : p.band; })
-      .def_readwrite("gamma_i", &P::gamma_i)
-      .def_readwrite("gamma_p", &P::gamma_p)
-      .def_readwrite("gamma_c", &P::gamma_c)
-      .def_readwrite("eps", &P::eps)
-      .def_readwrite("sign", &P::sign)
-      .def_readwrite("theta0", &P::theta0)
-      .def_readwrite("theta_c0", &P::theta_c0)
-      .def_readwrite("xr0", &P::xr0)
-      .def_readwrite("parametrization", &P::parametrization)
-      .def_readwrite("robust", &P::robust)
-      .def_readwrite("u_max", &P::u_max)
+  auto get_tube = [](const P& p) { return p.tube ? Tube({p.band.lower, p.band.upper}) : Tube(); };
+  auto set_tube = [](P& p, const Tube& t) {
+    p.tube = t.has_value();
+    if (t) p.band = {t->first, t->second};
+  };
+  return py::class_<P>(m, name, "The C++ parameter struct (filled by tmrac._params).")
+      .def(py::init<>())
+      .def_property("tube", get_tube, set_tube)
+      .def_readwrite("dt", &P::dt).def_readwrite("gamma_i", &P::gamma_i)
+      .def_readwrite("gamma_p", &P::gamma_p).def_readwrite("gamma_c", &P::gamma_c)
+      .def_readwrite("eps", &P::eps).def_readwrite("sign", &P::sign)
+      .def_readwrite("theta0", &P::theta0).def_readwrite("theta_c0", &P::theta_c0)
+      .def_readwrite("xr0", &P::xr0).def_readwrite("parametrization", &P::parametrization)
+      .def_readwrite("robust", &P::robust).def_readwrite("u_max", &P::u_max)
       .def_readwrite("hedge", &P::hedge);
-  return cls;
 }
 
-template <class H>
-double step_state(H& h, py::handle x, double r) {
-  if (x.is_none()) {
-    throw tmrac::InvalidParameter("x", "expected " + std::to_string(h.order()) + " floats, got None");
-  }
+//! step(x, r) of state feedback: a native float64 vector is read in place (pybind11's array
+//! and Eigen casters cost more than the step); anything else goes through numpy's conversion.
+double step_state(HSF& h, py::handle x, double r) {
+  const std::string n_floats = "expected " + std::to_string(h.order()) + " floats, got ";
+  if (x.is_none()) throw tmrac::InvalidParameter("x", n_floats + "None");
   return h.visit([&](auto& c) {
     using State = typename std::decay_t<decltype(c)>::State;
     const Eigen::Index n = c.order();
-    // A native float64 vector is read in place (pybind11's array and Eigen casters cost
-    // more than the step); anything else goes through numpy's conversion.
     if (const double* data = float64_vector(x, n)) return c.step(Eigen::Map<const State>(data, n), r);
     const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(x);
     if (!a) {
       PyErr_Clear();
-      throw tmrac::InvalidParameter("x", "expected " + std::to_string(n) + " floats, got " +
-                                             py::str(py::type::handle_of(x).attr("__name__")).cast<std::string>());
+      throw tmrac::InvalidParameter("x", n_floats + py::type::handle_of(x).attr("__name__").cast<std::string>());
     }
     if (a.ndim() != 1 || a.shape(0) != n) {
       std::string shape = "(";
@@ -504,7 +471,6 @@ double step_state(H& h, py::handle x, double r) {
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "tmrac C++ core (private; use the tmrac package)";
-
   // InvalidParameterError is tmrac._errors' class, raised with tmrac::InvalidParameter's fields.
   static py::handle invalid =
       py::object(py::module_::import("tmrac._errors").attr("InvalidParameterError")).release();
@@ -520,65 +486,46 @@ PYBIND11_MODULE(_core, m) {
   m.attr("STATE_FEEDBACK_SIGNALS") = signal_names<tmrac::StateFeedbackRecord>();
   m.attr("OUTPUT_FEEDBACK_SIGNALS") = signal_names<tmrac::OutputFeedbackRecord>();
 
+  using tmrac::check::shape;
   m.def("solve_lyapunov", &tmrac::solve_lyapunov, py::arg("A"), py::arg("Q"),
         "P solving A^T P + P A + Q = 0.");
-  m.def(
-      "zoh",
-      [](const MatrixXd& A, const VectorXd& b, double dt) {
-        tmrac::check::square(A, "A");
-        tmrac::check::shape(b, A.rows(), 1, "b");
-        tmrac::check::positive(dt, "dt");
-        MatrixXd Phi;
-        VectorXd Gamma;
-        tmrac::zoh(A, b, dt, Phi, Gamma);
-        return py::make_tuple(Phi, Gamma);
-      },
-      py::arg("A"), py::arg("b"), py::arg("dt"), "(Phi, Gamma) of the exact ZOH discretisation.");
-  m.def(
-      "check_reference_model",
-      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c) { tmrac::ReferenceModel(A, b, c); },
-      py::arg("A"), py::arg("b"), py::arg("c"));
-  m.def(
-      "realize",
-      [](const VectorXd& num, const VectorXd& den) {
-        const auto ss = tmrac::realize(num, den, "num/den");
-        return py::make_tuple(ss.A, ss.b, ss.c);
-      },
-      py::arg("num"), py::arg("den"),
-      "(A, b, c) of the controllable canonical realisation of num/den (highest power first).");
-  m.def(
-      "transfer_function",
-      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c) {
-        tmrac::check::square(A, "A");
-        tmrac::check::shape(b, A.rows(), 1, "b");
-        tmrac::check::shape(c, A.rows(), 1, "c");
-        VectorXd num, den;
-        tmrac::transfer_function(A, b, c, num, den);
-        return py::make_tuple(num, den);
-      },
-      py::arg("A"), py::arg("b"), py::arg("c"), "(num, den) of c^T (sI - A)^-1 b, den monic.");
-  m.def(
-      "strictly_positive_real",
-      [](const VectorXd& num, const VectorXd& den) {
-        std::string why;
-        const bool ok = tmrac::strictly_positive_real(num, den, &why);
-        return py::make_tuple(ok, why);
-      },
-      py::arg("num"), py::arg("den"), "(is SPR, reason if not) for num/den.");
-  m.def(
-      "check_output_plant",
-      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c, const HOF& ctrl, bool allow_nmp) {
-        ctrl.visit([&](const auto& o) {
-          tmrac::check_output_plant({A, b, c}, o.reference(), o.sign(), allow_nmp);
-        });
-      },
-      py::arg("A"), py::arg("b"), py::arg("c"), py::arg("ctrl"),
-      py::arg("allow_nonminimum_phase") = false);
+  m.def("zoh", [](const MatrixXd& A, const VectorXd& b, double dt) {
+    tmrac::check::square(A, "A"), shape(b, A.rows(), 1, "b"), tmrac::check::positive(dt, "dt");
+    MatrixXd Phi;
+    VectorXd Gamma;
+    tmrac::zoh(A, b, dt, Phi, Gamma);
+    return py::make_tuple(Phi, Gamma);
+  }, py::arg("A"), py::arg("b"), py::arg("dt"), "(Phi, Gamma) of the exact ZOH discretisation.");
+  m.def("check_reference_model", [](const MatrixXd& A, const VectorXd& b, const VectorXd& c) {
+    tmrac::ReferenceModel(A, b, c);
+  }, py::arg("A"), py::arg("b"), py::arg("c"));
+  m.def("realize", [](const VectorXd& num, const VectorXd& den) {
+    const auto ss = tmrac::realize(num, den, "num/den");
+    return py::make_tuple(ss.A, ss.b, ss.c);
+  }, py::arg("num"), py::arg("den"),
+        "(A, b, c) of the controllable canonical realisation of num/den (highest power first).");
+  m.def("transfer_function", [](const MatrixXd& A, const VectorXd& b, const VectorXd& c) {
+    tmrac::check::square(A, "A"), shape(b, A.rows(), 1, "b"), shape(c, A.rows(), 1, "c");
+    VectorXd num, den;
+    tmrac::transfer_function(A, b, c, num, den);
+    return py::make_tuple(num, den);
+  }, py::arg("A"), py::arg("b"), py::arg("c"), "(num, den) of c^T (sI - A)^-1 b, den monic.");
+  m.def("strictly_positive_real", [](const VectorXd& num, const VectorXd& den) {
+    std::string why;
+    const bool ok = tmrac::strictly_positive_real(num, den, &why);
+    return py::make_tuple(ok, why);
+  }, py::arg("num"), py::arg("den"), "(is SPR, reason if not) for num/den.");
+  m.def("check_output_plant", [](const MatrixXd& A, const VectorXd& b, const VectorXd& c,
+                                 const HOF& ctrl, bool allow_nmp) {
+    ctrl.visit([&](const auto& o) {
+      tmrac::check_output_plant({A, b, c}, o.reference(), o.sign(), allow_nmp);
+    });
+  }, py::arg("A"), py::arg("b"), py::arg("c"), py::arg("ctrl"),
+        py::arg("allow_nonminimum_phase") = false);
 
   py::class_<Progress>(m, "Progress", "Steps done by a running simulate (read from another thread).")
       .def(py::init<>())
       .def_property_readonly("steps", [](const Progress& p) { return p.steps.load(); });
-
   py::enum_<tmrac::StepStatus>(m, "StepStatus")
       .value("ok", tmrac::StepStatus::ok)
       .value("invalid_input", tmrac::StepStatus::invalid_input)
@@ -587,14 +534,10 @@ PYBIND11_MODULE(_core, m) {
   using R = tmrac::RobustModification;
   py::class_<R>(m, "RobustModification", "The C++ robust-modification settings.")
       .def(py::init<>())
-      .def_readwrite("sigma", &R::sigma)
-      .def_readwrite("sigma0", &R::sigma0)
-      .def_readwrite("M0", &R::M0)
-      .def_readwrite("nu", &R::nu)
-      .def_readwrite("dead_zone", &R::dead_zone)
-      .def_readwrite("ball_radius", &R::ball_radius)
-      .def_readwrite("box_lower", &R::box_lower)
-      .def_readwrite("box_upper", &R::box_upper);
+      .def_readwrite("sigma", &R::sigma).def_readwrite("sigma0", &R::sigma0)
+      .def_readwrite("M0", &R::M0).def_readwrite("nu", &R::nu)
+      .def_readwrite("dead_zone", &R::dead_zone).def_readwrite("ball_radius", &R::ball_radius)
+      .def_readwrite("box_lower", &R::box_lower).def_readwrite("box_upper", &R::box_upper);
   using SFP = tmrac::StateFeedbackParameters;
   using OFP = tmrac::OutputFeedbackParameters;
   bind_parameters<SFP>(m, "StateFeedbackParameters").def_readwrite("Q", &SFP::Q);
@@ -602,64 +545,56 @@ PYBIND11_MODULE(_core, m) {
 
   py::class_<HSF> sf(m, "StateFeedbackTMRAC");
   bind_common(sf);
+  properties<HSF>(sf, TMRAC_GET("P", c.P()), TMRAC_GET("e", VectorXd(c.e())),
+                  TMRAC_GET("xr", VectorXd(c.xr())), TMRAC_GET("S", c.S()));
   sf.def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const SFP& p) {
-           return HSF(SFN<kDyn>(tmrac::ReferenceModel(A_r, b_r), p));
-         }),
-         py::arg("A_r"), py::arg("b_r"), py::arg("params"))
-      .def("step", &step_state<HSF>, py::arg("x"), py::arg("r"),
-           "u for the measured state x and reference r; advances the controller (SPEC §5).")
-      .def_property_readonly("P", get<HSF>([](const auto& c) { return c.P(); }))
-      .def_property_readonly("e", get<HSF>([](const auto& c) { return VectorXd(c.e()); }))
-      .def_property_readonly("xr", get<HSF>([](const auto& c) { return VectorXd(c.xr()); }))
-      .def_property_readonly("S", get<HSF>([](const auto& c) { return c.S(); }));
+      return HSF(SFN<kDyn>(tmrac::ReferenceModel(A_r, b_r), p));
+    }), py::arg("A_r"), py::arg("b_r"), py::arg("params"))
+      .def("step", &step_state, py::arg("x"), py::arg("r"),
+           "u for the measured state x and reference r; advances the controller (SPEC §5).");
 
   py::class_<HOF> of(m, "OutputFeedbackTMRAC");
   bind_common(of);
+  properties<HOF>(of, TMRAC_GET("lam", c.lambda()), TMRAC_GET("c_r", c.reference().c),
+      TMRAC_GET("Phi_f", MatrixXd(c.filter_discrete().Phi())),
+      TMRAC_GET("Gamma_f", VectorXd(c.filter_discrete().Gamma())), TMRAC_GET("e", c.e()),
+      TMRAC_GET("yr", c.yr()), TMRAC_GET("x1_state", VectorXd(c.x1_state())),
+      TMRAC_GET("x2_state", VectorXd(c.x2_state())));
   of.def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const VectorXd& c_r,
                      Eigen::Index order, const OFP& p) {
-           return HOF(OFN<kDyn>(tmrac::ReferenceModel(A_r, b_r, c_r), order, p));
-         }),
-         py::arg("A_r"), py::arg("b_r"), py::arg("c_r"), py::arg("order"), py::arg("params"))
-      .def("step", [](HOF& h, double y, double r) { return h.visit([&](auto& c) { return c.step(y, r); }); },
-           py::arg("y"), py::arg("r"),
-           "u for the measured output y and reference r; advances the controller (SPEC §5).")
-      .def_property_readonly("lam", get<HOF>([](const auto& c) { return c.lambda(); }))
-      .def_property_readonly("c_r", get<HOF>([](const auto& c) { return c.reference().c; }))
-      .def_property_readonly("Phi_f", get<HOF>([](const auto& c) { return MatrixXd(c.filter_discrete().Phi()); }))
-      .def_property_readonly("Gamma_f", get<HOF>([](const auto& c) { return VectorXd(c.filter_discrete().Gamma()); }))
-      .def_property_readonly("e", get<HOF>([](const auto& c) { return c.e(); }))
-      .def_property_readonly("yr", get<HOF>([](const auto& c) { return c.yr(); }))
-      .def_property_readonly("x1_state", get<HOF>([](const auto& c) { return VectorXd(c.x1_state()); }))
-      .def_property_readonly("x2_state", get<HOF>([](const auto& c) { return VectorXd(c.x2_state()); }));
+      return HOF(OFN<kDyn>(tmrac::ReferenceModel(A_r, b_r, c_r), order, p));
+    }), py::arg("A_r"), py::arg("b_r"), py::arg("c_r"), py::arg("order"), py::arg("params"))
+      .def("step", [](HOF& h, double y, double r) {
+             return h.visit([&](auto& c) { return c.step(y, r); });
+           }, py::arg("y"), py::arg("r"),
+           "u for the measured output y and reference r; advances the controller (SPEC §5).");
 
-  m.def(
-      "simulate_state_feedback",
-      [](HSF& ctrl, const MatrixXd& A, const VectorXd& b, const VectorXd& x0, const CRefV& r,
-         const CRefV& lower, const CRefV& upper, const CRefV& d, Eigen::Index record_every,
-         double max_abs, const std::vector<std::string>& signals, Progress* progress) {
-        static const VectorXd none;
-        const Run p{A, b, none, x0, false, options(record_every, max_abs, progress), nullptr};
-        return simulate_one(ctrl, p, r, lower, upper, d, signals);
-      },
-      py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"),
-      py::arg("upper"), py::arg("d"), py::arg("record_every"), py::arg("max_abs"),
-      py::arg("signals"), py::arg("progress") = nullptr);
-  m.def(
-      "simulate_output_feedback",
-      [](HOF& ctrl, const MatrixXd& A, const VectorXd& b, const VectorXd& c, const VectorXd& x0,
-         const CRefV& r, const CRefV& lower, const CRefV& upper, const CRefV& d,
-         bool allow_nonminimum_phase, Eigen::Index record_every, double max_abs,
-         const std::vector<std::string>& signals, const MatrixXd& A_m, const VectorXd& b_m,
-         const VectorXd& c_m, Progress* progress) {
-        const tmrac::StateSpace modelled{A_m, b_m, c_m};
-        const Run p{A, b, c, x0, allow_nonminimum_phase, options(record_every, max_abs, progress),
-                    A_m.size() ? &modelled : nullptr};
-        return simulate_one(ctrl, p, r, lower, upper, d, signals);
-      },
-      py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"),
-      py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
-      py::arg("record_every"), py::arg("max_abs"), py::arg("signals"), py::arg("A_m"),
-      py::arg("b_m"), py::arg("c_m"), py::arg("progress") = nullptr);
+  m.def("simulate_state_feedback", [](HSF& ctrl, const MatrixXd& A, const VectorXd& b,
+                                      const VectorXd& x0, const CRefV& r, const CRefV& lower,
+                                      const CRefV& upper, const CRefV& d, Eigen::Index every,
+                                      double max_abs, const std::vector<std::string>& signals,
+                                      Progress* progress) {
+    static const VectorXd none;
+    const Run p{A, b, none, x0, false, options(every, max_abs, progress), nullptr};
+    return simulate_one(ctrl, p, r, lower, upper, d, signals);
+  }, py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"),
+        py::arg("upper"), py::arg("d"), py::arg("record_every"), py::arg("max_abs"),
+        py::arg("signals"), py::arg("progress") = nullptr);
+  m.def("simulate_output_feedback", [](HOF& ctrl, const MatrixXd& A, const VectorXd& b,
+                                       const VectorXd& c, const VectorXd& x0, const CRefV& r,
+                                       const CRefV& lower, const CRefV& upper, const CRefV& d,
+                                       bool allow_nmp, Eigen::Index every, double max_abs,
+                                       const std::vector<std::string>& signals,
+                                       const MatrixXd& A_m, const VectorXd& b_m,
+                                       const VectorXd& c_m, Progress* progress) {
+    const tmrac::StateSpace modelled{A_m, b_m, c_m};
+    const Run p{A, b, c, x0, allow_nmp, options(every, max_abs, progress),
+                A_m.size() ? &modelled : nullptr};
+    return simulate_one(ctrl, p, r, lower, upper, d, signals);
+  }, py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"),
+        py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
+        py::arg("record_every"), py::arg("max_abs"), py::arg("signals"), py::arg("A_m"),
+        py::arg("b_m"), py::arg("c_m"), py::arg("progress") = nullptr);
   auto def_many = [&m](const char* name, auto fn) {
     m.def(name, fn, py::arg("ctrls"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"),
           py::arg("r"), py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("signals"),
@@ -667,7 +602,8 @@ PYBIND11_MODULE(_core, m) {
   };
   def_many("simulate_many_state_feedback", &simulate_many<HSF>);
   def_many("simulate_many_output_feedback", &simulate_many<HOF>);
-  m.def("_empty", &pooled, py::arg("shape"), "An uninitialised float64 array from the pool of result memory.");
+  m.def("_empty", &pooled, py::arg("shape"),
+        "An uninitialised float64 array from the pool of result memory.");
   m.def("reference_edges", &reference_edges, py::arg("ctrl"), py::arg("r"), py::arg("lower"),
         py::arg("upper"), py::arg("record_every"),
         "(xr_lower, xr_upper) of a state-feedback run, as simulate_state_feedback records them.");
