@@ -14,8 +14,6 @@
 #include <mutex>
 #include <optional>
 #include <string>
-#include <type_traits>
-#include <utility>
 #include <variant>
 #include <vector>
 
@@ -59,12 +57,6 @@ using HSF = Held<SFN, 1, 2, 3, 4>;
 using HOF = Held<OFN, 1, 2, 3, 4>;
 template <class H>
 constexpr bool kSF = std::is_same_v<H, HSF>;
-
-//! A getter for a property: f(controller) on whichever order is held.
-template <class H, class F>
-auto get(F f) {
-  return [f](const H& h) { return h.visit([&](const auto& c) { return f(c); }); };
-}
 
 // ---- result arrays ----------------------------------------------------------------------------
 
@@ -147,19 +139,15 @@ struct Signal {
 //! The signals each record holds, in the order of its fields: the one table from which
 //! the records are built and that Python reads (STATE_FEEDBACK_SIGNALS, ...).
 template <class Rec>
-struct Signals;
+constexpr std::array<Signal, 12> kSignals{};
 template <>
-struct Signals<tmrac::StateFeedbackRecord> {
-  static constexpr std::array<Signal, 12> table{{{"x", kN}, {"xr", kN}, {"e", kN},
-      {"xr_lower", kN}, {"xr_upper", kN}, {"omega", kN1}, {"theta", kN1}, {"u", kOne},
-      {"ua", kOne}, {"uc", kOne}, {"S", kOne}, {"theta_c", kOne}}};
-};
+constexpr std::array<Signal, 12> kSignals<tmrac::StateFeedbackRecord>{{{"x", kN}, {"xr", kN},
+    {"e", kN}, {"xr_lower", kN}, {"xr_upper", kN}, {"omega", kN1}, {"theta", kN1}, {"u", kOne},
+    {"ua", kOne}, {"uc", kOne}, {"S", kOne}, {"theta_c", kOne}}};
 template <>
-struct Signals<tmrac::OutputFeedbackRecord> {
-  static constexpr std::array<Signal, 12> table{{{"x", kPlant}, {"omega", k2N}, {"theta", k2N},
-      {"y", kOne}, {"yr", kOne}, {"e", kOne}, {"yr_lower", kOne}, {"yr_upper", kOne},
-      {"u", kOne}, {"ua", kOne}, {"uc", kOne}, {"theta_c", kOne}}};
-};
+constexpr std::array<Signal, 12> kSignals<tmrac::OutputFeedbackRecord>{{{"x", kPlant},
+    {"omega", k2N}, {"theta", k2N}, {"y", kOne}, {"yr", kOne}, {"e", kOne}, {"yr_lower", kOne},
+    {"yr_upper", kOne}, {"u", kOne}, {"ua", kOne}, {"uc", kOne}, {"theta_c", kOne}}};
 template <class H>
 using RecordOf = std::conditional_t<kSF<H>, tmrac::StateFeedbackRecord, tmrac::OutputFeedbackRecord>;
 
@@ -169,14 +157,14 @@ Eigen::Index width(Width w, Eigen::Index n, Eigen::Index n_plant) {
 
 template <class Rec>
 py::tuple signal_names() {
-  py::tuple out(Signals<Rec>::table.size());
-  for (std::size_t k = 0; k < out.size(); ++k) out[k] = Signals<Rec>::table[k].name;
-  return out;
+  py::list out;
+  for (const Signal& s : kSignals<Rec>) out.append(s.name);
+  return py::tuple(out);
 }
 
 template <class Rec>
 std::size_t signal_index(const std::string& name) {
-  const auto& t = Signals<Rec>::table;
+  const auto& t = kSignals<Rec>;
   const auto it = std::find_if(t.begin(), t.end(), [&](const Signal& s) { return name == s.name; });
   if (it == t.end()) throw tmrac::InvalidParameter("signals", "unknown signal '" + name + "'");
   return static_cast<std::size_t>(it - t.begin());
@@ -186,8 +174,8 @@ std::size_t signal_index(const std::string& name) {
 template <class Rec, std::size_t... K>
 Rec make_record(const std::array<double*, 12>& ptr, Eigen::Index rows, Eigen::Index n,
                 Eigen::Index n_plant, std::index_sequence<K...>) {
-  constexpr auto& t = Signals<Rec>::table;
-  auto field = [&](auto k) {
+  constexpr auto& t = kSignals<Rec>;
+  auto field = [&](auto k) {  // a Map of the record field's type
     const Eigen::Index r = ptr[k] ? rows : 0;
     if constexpr (t[k].width == kOne) return Eigen::Map<VectorXd>(ptr[k], r);
     else return Eigen::Map<tmrac::RowMatrix>(ptr[k], r, width(t[k].width, n, n_plant));
@@ -203,11 +191,11 @@ Rec make_record(const std::array<double*, 12>& ptr, Eigen::Index rows, Eigen::In
 // ---- simulation -------------------------------------------------------------------------------
 
 template <class>
-struct order_of;
+constexpr int kOrder = kDyn;
 template <int N>
-struct order_of<SFN<N>> : std::integral_constant<int, N> {};
+constexpr int kOrder<SFN<N>> = N;
 template <int N>
-struct order_of<OFN<N>> : std::integral_constant<int, N> {};
+constexpr int kOrder<OFN<N>> = N;
 
 //! A step counter another Python thread can read while simulate() runs.
 struct Progress {
@@ -242,7 +230,7 @@ void run_held(H& held, const Run& p, const CRefV& r, const CRefV& lo, const CRef
       else tmrac::simulate(plant, ctrl, r, lo, hi, d, rec, p.allow_nonminimum_phase, p.opt, p.modelled);
     };
     tmrac::LinearPlant<kDyn> plant(p.A, p.b, ctrl.dt(), p.x0, p.c);
-    constexpr int N = order_of<std::decay_t<decltype(ctrl)>>::value;
+    constexpr int N = kOrder<std::decay_t<decltype(ctrl)>>;
     if constexpr (N != kDyn) {
       if (plant.order() == N) {
         tmrac::LinearPlant<N> fixed(plant);
@@ -263,7 +251,7 @@ py::dict allocate(const std::vector<std::string>& signals, const std::vector<py:
     const std::size_t k = signal_index<Rec>(name);
     if (ptr[k]) continue;
     auto shape = lead;
-    const Width w = Signals<Rec>::table[k].width;
+    const Width w = kSignals<Rec>[k].width;
     if (w != kOne) shape.push_back(width(w, n, n_plant));
     py::array a = pooled(std::move(shape));
     ptr[k] = static_cast<double*>(a.mutable_data());
@@ -294,25 +282,21 @@ py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>
                        unsigned n_threads, bool allow_nonminimum_phase, double max_abs) {
   using Rec = RecordOf<H>;
   const std::size_t cases = ctrls.size();
-  if (A.size() != cases || b.size() != cases || x0.size() != cases || (!kSF<H> && c.size() != cases)) {
-    throw tmrac::InvalidParameter("plants", "need one plant per controller");
-  }
+  using tmrac::InvalidParameter;
+  using std::to_string;
+  if (A.size() != cases || b.size() != cases || x0.size() != cases || (!kSF<H> && c.size() != cases))
+    throw InvalidParameter("plants", "need one plant per controller");
   // A signal is one row shared by all cases, or one row per case.
-  for (auto [m, name] : {std::pair{&r, "r"}, {&lower, "tube lower"}, {&upper, "tube upper"}, {&d, "d"}}) {
-    if (m->rows() > 1 && static_cast<std::size_t>(m->rows()) != cases) {
-      throw tmrac::InvalidParameter(name, "needs 1 or " + std::to_string(cases) + " rows");
-    }
-  }
+  for (auto [m, name] : {std::pair{&r, "r"}, {&lower, "tube lower"}, {&upper, "tube upper"}, {&d, "d"}})
+    if (m->rows() > 1 && static_cast<std::size_t>(m->rows()) != cases)
+      throw InvalidParameter(name, "needs 1 or " + to_string(cases) + " rows");
   for (std::size_t i = 0; i < cases; ++i) {
-    for (std::size_t j = 0; j < i; ++j) {
-      if (ctrls[i] == ctrls[j]) {
-        throw tmrac::InvalidParameter("controllers", "cases " + std::to_string(j) + " and " +
-                                                         std::to_string(i) + " share one controller");
-      }
-    }
-    if (ctrls[i]->order() != ctrls[0]->order()) {
-      throw tmrac::InvalidParameter("controllers", "all must have the same order");
-    }
+    for (std::size_t j = 0; j < i; ++j)
+      if (ctrls[i] == ctrls[j])
+        throw InvalidParameter("controllers", "cases " + to_string(j) + " and " + to_string(i) +
+                                                  " share one controller");
+    if (ctrls[i]->order() != ctrls[0]->order())
+      throw InvalidParameter("controllers", "all must have the same order");
   }
   const py::ssize_t steps = r.cols(), n = cases ? ctrls[0]->order() : 0, nc = cases;
   const auto opt = options(1, max_abs, nullptr);
@@ -331,7 +315,7 @@ py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>
     std::vector<std::unique_ptr<double[]>> scratch;
     std::array<double*, 12> ptr{};
     for (std::size_t k = 0; k < ptr.size(); ++k) {
-      const Eigen::Index w = width(Signals<Rec>::table[k].width, n, n);
+      const Eigen::Index w = width(kSignals<Rec>[k].width, n, n);
       if (base[k]) {
         ptr[k] = base[k] + static_cast<Eigen::Index>(i) * steps * w;
       } else if (k == k_u || k == k_e) {
@@ -358,13 +342,10 @@ py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower,
   const auto opt = options(record_every, std::numeric_limits<double>::infinity(), nullptr);
   const py::ssize_t rows = tmrac::recorded_rows(r.size(), opt), n = held.order();
   auto lo_out = pooled({rows, n}), hi_out = pooled({rows, n});
-  Eigen::Map<tmrac::RowMatrix> lo_rec(lo_out.mutable_data(), rows, n);
-  Eigen::Map<tmrac::RowMatrix> hi_rec(hi_out.mutable_data(), rows, n);
+  Eigen::Map<tmrac::RowMatrix> lo(lo_out.mutable_data(), rows, n), hi(hi_out.mutable_data(), rows, n);
   {
     py::gil_scoped_release release;
-    held.visit([&](const auto& ctrl) {
-      tmrac::tube_edges(ctrl, r, lower, upper, lo_rec, hi_rec, record_every);
-    });
+    held.visit([&](const auto& c) { tmrac::tube_edges(c, r, lower, upper, lo, hi, record_every); });
   }
   return py::make_tuple(read_only(std::move(lo_out)), read_only(std::move(hi_out)));
 }
