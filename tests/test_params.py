@@ -89,3 +89,37 @@ def test_signal_tables_are_the_cores_records():
     assert tuple(out) == _core.STATE_FEEDBACK_SIGNALS
     assert all(not a.flags.writeable for a in out.values())
     assert len(set(_core.OUTPUT_FEEDBACK_SIGNALS)) == 12 and "y" in _core.OUTPUT_FEEDBACK_SIGNALS
+
+
+HALF_MADE = [
+    ("get_state", lambda c: c.get_state()), ("theta", lambda c: c.theta), ("P", lambda c: c.P),
+    ("step", lambda c: c.step(np.zeros(1), 1.0)), ("order", lambda c: c.order),
+    ("reset", lambda c: c.reset()), ("simulate", lambda c: tmrac.simulate(
+        tmrac.LinearPlant([[1.0]], [0.5]), c, r=1.0, t_final=0.01)),
+]
+
+
+@pytest.mark.parametrize("what,use", HALF_MADE, ids=[h[0] for h in HALF_MADE])
+def test_use_before_init_is_a_type_error(what, use):
+    """Issue 18 item 2: a controller made by __new__ alone crashed the process."""
+    ctrl = tmrac.StateFeedbackTMRAC.__new__(tmrac.StateFeedbackTMRAC)
+    with pytest.raises(TypeError, match="never initialised"):
+        use(ctrl)
+
+
+def test_output_feedback_use_before_init_is_a_type_error():
+    ctrl = tmrac.OutputFeedbackTMRAC.__new__(tmrac.OutputFeedbackTMRAC)
+    for use in (lambda c: c.step(1.0, 1.0), lambda c: c.theta, lambda c: c.lam):
+        with pytest.raises(TypeError, match="never initialised"):
+            use(ctrl)
+
+
+def test_second_init_is_refused_and_the_controller_unchanged():
+    ctrl = tmrac.StateFeedbackTMRAC(REF, dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0)
+    ctrl.step([0.1], 3.0)
+    before = ctrl.get_state()
+    with pytest.raises(TypeError, match="already initialised"):
+        ctrl.__init__(REF, dt=2e-3, tube=None, gamma_i=1.0)
+    assert ctrl.dt == 1e-3 and ctrl.tube == (-1.0, 1.0)
+    again = pickle.loads(pickle.dumps(ctrl))
+    assert again.dt == 1e-3 and np.array_equal(again.get_state()["theta_i"], before["theta_i"])

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <cstring>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -38,22 +39,32 @@ using OFN = tmrac::OutputFeedbackTMRAC<N, kDyn>;
 template <template <int> class C, int... Orders>
 struct Held {
   std::variant<C<kDyn>, C<Orders>...> v;
+  bool ready = false;
 
   explicit Held(C<kDyn>&& dyn) : v(std::move(dyn)) {
     const Eigen::Index n = std::get<0>(v).order();
     ((n == Orders ? (void)(v = C<Orders>(std::get<0>(v))) : (void)0), ...);
+    ready = true;
+  }
+  // pybind11 allocates the object before __init__ and hands that memory to any method called
+  // on an instance whose __init__ never ran (cls.__new__(cls)): zeroed, `ready` reads false.
+  static void* operator new(std::size_t size) { return std::memset(::operator new(size), 0, size); }
+  static void operator delete(void* p) { ::operator delete(p); }
+
+  void check() const {
+    if (!ready) throw py::type_error("this controller was never initialised (__init__ not called)");
   }
   template <class F>
-  decltype(auto) visit(F&& f) { return std::visit(std::forward<F>(f), v); }
+  decltype(auto) visit(F&& f) { return check(), std::visit(std::forward<F>(f), v); }
   template <class F>
-  decltype(auto) visit(F&& f) const { return std::visit(std::forward<F>(f), v); }
+  decltype(auto) visit(F&& f) const { return check(), std::visit(std::forward<F>(f), v); }
   Eigen::Index order() const { return visit([](const auto& c) { return c.order(); }); }
   double dt() const { return visit([](const auto& c) { return c.dt(); }); }
 };
-// Orders 1..4 cover the benchmark's problems; above them the step's cost is the
-// arithmetic, which fixed sizes do not shorten much (bench/README), and each order
-// bound costs wheel build time.
-using HSF = Held<SFN, 1, 2, 3, 4>;
+// State feedback at 1..8: dynamic-size simulate is 3-7x slower at n = 5..8. Output feedback
+// at 1..4: above that dynamic sizes cost it about 1.5x (its plants are rarely of order > 4),
+// and each bound order costs wheel build time.
+using HSF = Held<SFN, 1, 2, 3, 4, 5, 6, 7, 8>;
 using HOF = Held<OFN, 1, 2, 3, 4>;
 template <class H>
 constexpr bool kSF = std::is_same_v<H, HSF>;

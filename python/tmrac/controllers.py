@@ -29,6 +29,12 @@ def _rebuild(cls, config, state):
 class _Controller:
     """Band property, status, strict mode, state persistence and pickling, shared by the controllers."""
 
+    def _refuse_second_init(self):
+        # The C++ core was built by the first __init__; a second would leave it and this
+        # object's configuration (pickle, strict) disagreeing.
+        if getattr(self, "_config", None) is not None:
+            raise TypeError(f"{type(self).__name__} is already initialised; build a new one")
+
     def _finish_init(self, reference, config):
         self.reference = reference
         self._config = dict(config, reference=reference, strict=bool(config["strict"]))
@@ -163,6 +169,7 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
     """
 
     def __init__(self, *args, **kwargs):
+        self._refuse_second_init()
         config = _params.bind("state", args, kwargs)
         reference = config["reference"]
         if type(reference).__name__ == "TransferFunction":
@@ -208,6 +215,7 @@ class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
     """
 
     def __init__(self, *args, **kwargs):
+        self._refuse_second_init()
         config = _params.bind("output", args, kwargs)
         reference = coerce_reference(config["reference"])
         if reference.c is None:
