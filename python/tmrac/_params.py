@@ -57,91 +57,83 @@ def _robust(name, kind, doc, default, **kw):
 
 
 PARAMS = (
-    Param("order", "int", "int\n    ``n``, the degree of the plant's denominator.",
+    Param("order", "int", r"""int
+    ``n``, the degree of the plant's denominator.""",
           field=None, kinds=("output",), expect="must be an integer >= 1"),
-    Param("lam", "vector", "array_like, shape (n,)\n"
-          r"    :math:`\lambda(s)`, monic Hurwitz of degree ``n - 1`` (highest power first);" "\n"
-          "    ``None`` or ``[1]`` for ``n = 1`` (no filters).", kinds=("output",),
-          sweepable=True),
-    Param("dt", "float", "float\n    Controller step :math:`h` [s], > 0."),
-    Param("tube", "tube", "(float, float) or None\n"
-          r"    Band :math:`[u_c^-, u_c^+]`. ``None`` gives classical MRAC" "\n"
-          r"    (:math:`u_c \equiv 0`, :math:`\theta_c` unused).", sweepable=True),
-    Param("gamma_i", "gain", "float or array_like, shape (n+1, n+1)\n"
-          r"    Integral gain :math:`\Gamma_I = \Gamma_I^T > 0`; a scalar means a multiple of I.",
+    Param("lam", "vector", r"""array_like, shape (n,)
+    :math:`\lambda(s)`, monic Hurwitz of degree ``n - 1`` (highest power first);
+    ``None`` or ``[1]`` for ``n = 1`` (no filters).""", kinds=("output",), sweepable=True),
+    Param("dt", "float", r"""float
+    Controller step :math:`h` [s], > 0."""),
+    Param("tube", "tube", r"""(float, float) or None
+    Band :math:`[u_c^-, u_c^+]`. ``None`` gives classical MRAC
+    (:math:`u_c \equiv 0`, :math:`\theta_c` unused).""", sweepable=True),
+    Param("gamma_i", "gain", r"""float or array_like, shape (n+1, n+1)
+    Integral gain :math:`\Gamma_I = \Gamma_I^T > 0`; a scalar means a multiple of I.""",
           size="m", sweepable=True),
-    Param("gamma_p", "gain", "float or array_like, shape (n+1, n+1)\n"
-          r"    Proportional gain :math:`\Gamma_p = \Gamma_p^T \ge 0`; default 0.", 0.0,
-          size="m", sweepable=True),
-    Param("gamma_c", "float", "float\n"
-          r"    :math:`\theta_c` adaptation gain, > 0; default 1.", 1.0, sweepable=True),
-    Param("eps", "float", "float\n"
-          r"    Lower bound :math:`\epsilon` on :math:`|\theta_r^*|`, > 0; default 0.5.", 0.5,
+    Param("gamma_p", "gain", r"""float or array_like, shape (n+1, n+1)
+    Proportional gain :math:`\Gamma_p = \Gamma_p^T \ge 0`; default 0.""", 0.0, size="m",
           sweepable=True),
-    Param("Q", "gain", "float or array_like, shape (n, n)\n"
-          r"    Lyapunov weight :math:`Q = Q^T > 0` in :math:`A_r^T P + P A_r + Q = 0`; default I.",
+    Param("gamma_c", "float", r"""float
+    :math:`\theta_c` adaptation gain, > 0; default 1.""", 1.0, sweepable=True),
+    Param("eps", "float", r"""float
+    Lower bound :math:`\epsilon` on :math:`|\theta_r^*|`, > 0; default 0.5.""", 0.5,
+          sweepable=True),
+    Param("Q", "gain", r"""float or array_like, shape (n, n)
+    Lyapunov weight :math:`Q = Q^T > 0` in :math:`A_r^T P + P A_r + Q = 0`; default I.""",
           None, size="n", kinds=("state",), sweepable=True),
-    Param("theta0", "vector", "array_like, shape (n+1,), optional\n"
-          r"    Initial integral state :math:`\theta_I(0)`; default 0.", None, size="m",
-          sweepable=True),
-    Param("theta_c0", "float", "float\n"
-          r"    Initial :math:`\theta_c`, default 0, clipped into :math:`s(1+\theta_c) \ge \epsilon`"
-          "\n    (SPEC §5); the value used is ``theta_c_state`` after construction.", 0.0,
-          sweepable=True),
-    Param("sign", "int", "{+1, -1}\n"
-          r"    :math:`s = \mathrm{sign}(\theta_r^*)` (output feedback: "
-          r":math:`\mathrm{sign}(k_p / k_r)`); default +1.", 1, sweepable=True,
-          expect="must be +1 or -1"),
-    Param("xr0", "vector", "array_like, shape (n,), optional\n"
-          "    Initial reference state; default 0.", None, size="nr", sweepable=True),
-    Param("strict", "bool", "bool\n"
-          "    If true, :meth:`step` raises :class:`BadSampleError` for a sample it rejects\n"
-          "    (non-finite input or output) instead of only setting ``status``; the state is\n"
-          "    untouched either way. Default false: the real-time call never raises.", False,
+    Param("theta0", "vector", r"""array_like, shape (n+1,), optional
+    Initial integral state :math:`\theta_I(0)`; default 0.""", None, size="m", sweepable=True),
+    Param("theta_c0", "float", r"""float
+    Initial :math:`\theta_c`, default 0, clipped into :math:`s(1+\theta_c) \ge \epsilon`
+    (SPEC §5); the value used is ``theta_c_state`` after construction.""", 0.0, sweepable=True),
+    Param("sign", "int", r"""{+1, -1}
+    :math:`s = \mathrm{sign}(\theta_r^*)` (output feedback: :math:`\mathrm{sign}(k_p / k_r)`);
+    default +1.""", 1, sweepable=True, expect="must be +1 or -1"),
+    Param("xr0", "vector", r"""array_like, shape (n,), optional
+    Initial reference state; default 0.""", None, size="nr", sweepable=True),
+    Param("strict", "bool", r"""bool
+    If true, :meth:`step` raises :class:`BadSampleError` for a sample it rejects
+    (non-finite input or output) instead of only setting ``status``; the state is
+    untouched either way. Default false: the real-time call never raises.""", False,
           field=None, in_config=False),
-    _robust("parametrization", "int", "{1, 2}\n"
-            r"    1 (default): :math:`u_c` in the regressor through :math:`\theta_c` (Theorems 1, 2)."
-            "\n    2: :math:`u_c` treated as a bounded disturbance (Section 4.8 (ii)): no\n"
-            r"    :math:`\theta_c`, no projection, :math:`u_a = \theta^T\omega`," "\n"
-            r"    :math:`u_c = \mathrm{clamp}(-u_a, u_c^-, u_c^+)`.", 1, expect="must be 1 or 2"),
-    _robust("sigma", "float", "float\n"
-            r"    Fixed :math:`\sigma`-modification: :math:`-\sigma\Gamma_I\theta_I` in" "\n"
-            r"    :math:`\dot\theta_I`; default 0 (off).", 0.0, field="robust.sigma"),
-    _robust("sigma0", "float", "float\n"
-            r"    Switching :math:`\sigma`: leakage 0 while :math:`|\theta_I| \le M_0`, rising "
-            "linearly to\n"
-            r"    :math:`\sigma_0` at :math:`2M_0`, :math:`\sigma_0` beyond; ``sigma0 = 0`` is off.",
-            0.0, field="robust.sigma0"),
-    _robust("M0", "float", "float\n    The threshold :math:`M_0` of switching :math:`\\sigma`.",
-            0.0, field="robust.M0"),
-    _robust("nu", "float", "float\n"
-            r"    e-modification: leakage :math:`\nu|S|` (``|e|`` for output feedback); default 0.",
-            0.0, field="robust.nu"),
-    _robust("dead_zone", "float", "float\n"
-            r"    :math:`g_0 \ge 0`: the adaptation (both :math:`\theta_I` and :math:`\theta_c`) sees"
-            "\n"
-            r"    :math:`S \mp g_0` outside :math:`|S| \le g_0` and 0 inside; default 0.", 0.0,
+    _robust("parametrization", "int", r"""{1, 2}
+    1 (default): :math:`u_c` in the regressor through :math:`\theta_c` (Theorems 1, 2).
+    2: :math:`u_c` treated as a bounded disturbance (Section 4.8 (ii)): no
+    :math:`\theta_c`, no projection, :math:`u_a = \theta^T\omega`,
+    :math:`u_c = \mathrm{clamp}(-u_a, u_c^-, u_c^+)`.""", 1, expect="must be 1 or 2"),
+    _robust("sigma", "float", r"""float
+    Fixed :math:`\sigma`-modification: :math:`-\sigma\Gamma_I\theta_I` in
+    :math:`\dot\theta_I`; default 0 (off).""", 0.0, field="robust.sigma"),
+    _robust("sigma0", "float", r"""float
+    Switching :math:`\sigma`: leakage 0 while :math:`|\theta_I| \le M_0`, rising linearly to
+    :math:`\sigma_0` at :math:`2M_0`, :math:`\sigma_0` beyond; ``sigma0 = 0`` is off.""", 0.0,
+            field="robust.sigma0"),
+    _robust("M0", "float", r"""float
+    The threshold :math:`M_0` of switching :math:`\sigma`.""", 0.0, field="robust.M0"),
+    _robust("nu", "float", r"""float
+    e-modification: leakage :math:`\nu|S|` (``|e|`` for output feedback); default 0.""", 0.0,
+            field="robust.nu"),
+    _robust("dead_zone", "float", r"""float
+    :math:`g_0 \ge 0`: the adaptation (both :math:`\theta_I` and :math:`\theta_c`) sees
+    :math:`S \mp g_0` outside :math:`|S| \le g_0` and 0 inside; default 0.""", 0.0,
             field="robust.dead_zone"),
-    _robust("theta_max", "float", "float\n"
-            r"    Projection of :math:`\theta_I` onto the ball :math:`|\theta_I| \le M` after each"
-            "\n    update; default ``inf`` (off). ``theta0`` must lie inside.", np.inf,
+    _robust("theta_max", "float", r"""float
+    Projection of :math:`\theta_I` onto the ball :math:`|\theta_I| \le M` after each
+    update; default ``inf`` (off). ``theta0`` must lie inside.""", np.inf,
             field="robust.ball_radius"),
-    _robust("theta_box", "box", "(lower, upper), optional\n"
-            r"    Projection of :math:`\theta_I` onto a box (component-wise clip), arrays of size m.",
+    _robust("theta_box", "box", r"""(lower, upper), optional
+    Projection of :math:`\theta_I` onto a box (component-wise clip), arrays of size m.""",
             None, size="m", field=("robust.box_lower", "robust.box_upper"), in_config=False),
-    _robust("u_max", "float", "float\n"
-            r"    Actuator limit: the returned ``u`` is clipped to :math:`|u| \le u_{max}`; default "
-            "inf.\n    ``u_command`` holds the value before the limit.", np.inf),
-    _robust("hedge", "bool", "bool\n"
-            r"    With a finite ``u_max``: add :math:`(u - u_{command})/\hat\theta_r` to the "
-            "reference\n"
-            "    model's input, so the tracking error the adaptation sees excludes what the "
-            "actuator\n"
-            r"    could not deliver (pseudo-control hedging). :math:`\hat\theta_r = 1 + \theta_c` "
-            "when\n"
-            r"    :math:`\theta_c` is adapted, else the r-gain clipped to :math:`s\hat\theta_r \ge"
-            "\n"
-            r"    \epsilon`. Default true.", True),
+    _robust("u_max", "float", r"""float
+    Actuator limit: the returned ``u`` is clipped to :math:`|u| \le u_{max}`; default inf.
+    ``u_command`` holds the value before the limit.""", np.inf),
+    _robust("hedge", "bool", r"""bool
+    With a finite ``u_max``: add :math:`(u - u_{command})/\hat\theta_r` to the reference
+    model's input, so the tracking error the adaptation sees excludes what the actuator
+    could not deliver (pseudo-control hedging). :math:`\hat\theta_r = 1 + \theta_c` when
+    :math:`\theta_c` is adapted, else the r-gain clipped to :math:`s\hat\theta_r \ge
+    \epsilon`. Default true.""", True),
 )
 BY_NAME = {p.name: p for p in PARAMS}
 

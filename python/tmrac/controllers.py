@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from . import _arrays, _core, _params
 from ._core import StepStatus
 from ._errors import InvalidParameterError
@@ -219,8 +217,9 @@ class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
         config = _params.bind("output", args, kwargs)
         reference = coerce_reference(config["reference"])
         if reference.c is None:
-            raise InvalidParameterError("reference", "output feedback needs a reference model "
-                                        "with an output c (see ReferenceModel.from_transfer_function)")
+            raise InvalidParameterError(
+                "reference", "output feedback needs a reference model with an output c "
+                "(see ReferenceModel.from_transfer_function)")
         n = _params.integer("order", config["order"], _params.BY_NAME["order"].expect,
                             floats=False)
         if n < 1:  # the shapes below need it; the core would say so too
