@@ -52,7 +52,10 @@ struct Held {
   static void operator delete(void* p) { ::operator delete(p); }
 
   void check() const {
-    if (!ready) throw py::type_error("this controller was never initialised (__init__ not called)");
+    if (!ready) never_initialised();
+  }
+  [[noreturn]] static void never_initialised() {  // out of the way of the step's path
+    throw py::type_error("this controller was never initialised (__init__ not called)");
   }
   template <class F>
   decltype(auto) visit(F&& f) { return check(), std::visit(std::forward<F>(f), v); }
@@ -438,8 +441,10 @@ py::class_<P> bind_parameters(py::module_& m, const char* name) {
 //! step(x, r) of state feedback: a native float64 vector is read in place (pybind11's array
 //! and Eigen casters cost more than the step); anything else goes through numpy's conversion.
 double step_state(HSF& h, py::handle x, double r) {
-  const std::string n_floats = "expected " + std::to_string(h.order()) + " floats, got ";
-  if (x.is_none()) throw tmrac::InvalidParameter("x", n_floats + "None");
+  auto bad = [&](const std::string& got) {  // built only for an error: step allocates nothing
+    return tmrac::InvalidParameter("x", "expected " + std::to_string(h.order()) + " " + got);
+  };
+  if (x.is_none()) throw bad("floats, got None");
   return h.visit([&](auto& c) {
     using State = typename std::decay_t<decltype(c)>::State;
     const Eigen::Index n = c.order();
@@ -447,7 +452,7 @@ double step_state(HSF& h, py::handle x, double r) {
     const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(x);
     if (!a) {
       PyErr_Clear();
-      throw tmrac::InvalidParameter("x", n_floats + py::type::handle_of(x).attr("__name__").cast<std::string>());
+      throw bad("floats, got " + py::type::handle_of(x).attr("__name__").cast<std::string>());
     }
     if (a.ndim() != 1 || a.shape(0) != n) {
       std::string shape = "(";
