@@ -38,8 +38,7 @@ endif()
 find_package(Eigen3 3.4 CONFIG REQUIRED)
 
 # The construction-time code (checks, ZOH, Lyapunov, transfer functions) is
-# compiled once into this library; the real-time templates stay in the headers.
-# Static and position-independent: the Python module links it in.
+# compiled once; the real-time templates stay in the headers.
 set(TMRAC_SOURCES
     cpp/src/controller_state.cpp
     cpp/src/discretization.cpp
@@ -52,21 +51,42 @@ set(TMRAC_SOURCES
     cpp/src/simulate.cpp
     cpp/src/transfer_function.cpp)
 list(TRANSFORM TMRAC_SOURCES PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/")
-add_library(tmrac STATIC ${TMRAC_SOURCES})
+# First, so that Ninja starts the module's file, the longest to compile, before the library's.
+if(TMRAC_BUILD_PYTHON)
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core MODULE cpp/bindings/python.cpp)
+  target_link_libraries(_core PRIVATE tmrac_objects)
+  install(TARGETS _core DESTINATION tmrac COMPONENT python)
+endif()
+
+# The sources are compiled once, as objects that both the static library and the Python
+# module take in: the module then does not wait for the archive, so on two cores its own
+# (longest) file compiles alongside the library's instead of after them.
+add_library(tmrac_objects OBJECT ${TMRAC_SOURCES})
+set_target_properties(tmrac_objects PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_include_directories(
+  tmrac_objects PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+                       $<INSTALL_INTERFACE:include>)
+target_compile_features(tmrac_objects PUBLIC cxx_std_17)
+target_link_libraries(tmrac_objects PUBLIC Eigen3::Eigen)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(tmrac_objects PRIVATE -Wall -Wextra -Wpedantic)
+  if(TMRAC_SANITIZE)  # the tests' build: the library under the sanitizers too
+    target_compile_options(tmrac_objects PRIVATE -fsanitize=address,undefined
+                                         -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+    target_link_options(tmrac_objects INTERFACE -fsanitize=address,undefined)
+  endif()
+endif()
+add_library(tmrac STATIC $<TARGET_OBJECTS:tmrac_objects>)
 add_library(tmrac::tmrac ALIAS tmrac)
-set_target_properties(tmrac PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(
   tmrac PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
                $<INSTALL_INTERFACE:include>)
 target_compile_features(tmrac PUBLIC cxx_std_17)
 target_link_libraries(tmrac PUBLIC Eigen3::Eigen)
-if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  target_compile_options(tmrac PRIVATE -Wall -Wextra -Wpedantic)
-  if(TMRAC_SANITIZE)  # the tests' build: the library under the sanitizers too
-    target_compile_options(tmrac PRIVATE -fsanitize=address,undefined
-                                         -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
-    target_link_options(tmrac INTERFACE -fsanitize=address,undefined)
-  endif()
+if(TMRAC_SANITIZE)
+  target_link_options(tmrac INTERFACE -fsanitize=address,undefined)
 endif()
 
 # Installable package: find_package(tmrac) gives tmrac::tmrac (headers + library).
@@ -84,13 +104,6 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/tmracConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/tmracConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_DATADIR}/tmrac/cmake)
 
-if(TMRAC_BUILD_PYTHON)
-  set(PYBIND11_FINDPYTHON ON)
-  find_package(pybind11 CONFIG REQUIRED)
-  pybind11_add_module(_core MODULE cpp/bindings/python.cpp)
-  target_link_libraries(_core PRIVATE tmrac::tmrac)
-  install(TARGETS _core DESTINATION tmrac COMPONENT python)
-endif()
 
 if(TMRAC_BUILD_TESTS)
   enable_testing()
