@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import gc
-import math
 import os
 import platform
 import statistics
@@ -46,6 +45,7 @@ R = 3.0
 
 
 # ---- the problems -----------------------------------------------------------------------
+
 
 class Problem:
     """Example 1 generalised to n states (n = 1 is Example 1 exactly; see bench_common.hpp):
@@ -80,15 +80,23 @@ class Problem:
 
     def controller(self):
         ref = tmrac.ReferenceModel(self.Ar, self.br)
-        return tmrac.StateFeedbackTMRAC(ref, dt=H, tube=self.band, gamma_i=self.gi,
-                                        gamma_p=self.gp, gamma_c=self.gc, eps=self.eps,
-                                        Q=self.Q)
+        return tmrac.StateFeedbackTMRAC(
+            ref,
+            dt=H,
+            tube=self.band,
+            gamma_i=self.gi,
+            gamma_p=self.gp,
+            gamma_c=self.gc,
+            eps=self.eps,
+            Q=self.Q,
+        )
 
     def plant(self):
         return tmrac.LinearPlant(self.A, self.b)
 
 
 # ---- the peers ----------------------------------------------------------------------------
+
 
 def plain_python(pr, steps=STEPS):
     """SPEC §5 with Python floats and lists; returns (u, x) lists."""
@@ -163,7 +171,7 @@ def _control_controller_fns(pr):
 
     def signals(z, inp):
         x, r = inp[:n], inp[n]
-        xr, thI, thc = z[:n], z[n:n + m], z[n + m]
+        xr, thI, thc = z[:n], z[n : n + m], z[n + m]
         S = float((x - xr) @ Pb)
         eta = S * inp  # omega = [x; r] is the controller's input vector itself
         v = float((thI - GP @ eta) @ inp)
@@ -176,8 +184,9 @@ def _control_controller_fns(pr):
 
     def update(t, z, inp, params):
         xr, thI, thc, r, S, eta, v, uc = signals(z, inp)
-        return np.concatenate([Phr @ xr + Gr * (r + uc), thI - GIh @ eta,
-                               [max(thc - hgc * S * uc, edge)]])
+        return np.concatenate(
+            [Phr @ xr + Gr * (r + uc), thI - GIh @ eta, [max(thc - hgc * S * uc, edge)]]
+        )
 
     return update, output
 
@@ -189,10 +198,19 @@ def control_interconnect(pr, steps=STEPS):
     n = pr.n
     update, output = _control_controller_fns(pr)
     xn = [f"x[{i}]" for i in range(n)]
-    ctrl = ct.nlsys(update, output, inputs=xn + ["r"], outputs=["u"], states=2 * n + 2, dt=H,
-                    name="ctrl")
-    plant = ct.ss(pr.Ph, pr.G.reshape(-1, 1), np.eye(n), np.zeros((n, 1)), dt=H,
-                  inputs=["u"], outputs=xn, name="plant")
+    ctrl = ct.nlsys(
+        update, output, inputs=xn + ["r"], outputs=["u"], states=2 * n + 2, dt=H, name="ctrl"
+    )
+    plant = ct.ss(
+        pr.Ph,
+        pr.G.reshape(-1, 1),
+        np.eye(n),
+        np.zeros((n, 1)),
+        dt=H,
+        inputs=["u"],
+        outputs=xn,
+        name="plant",
+    )
     loop = ct.interconnect([ctrl, plant], inplist=["r"], outlist=["u"] + xn)
     T = np.arange(steps) * H
     resp = ct.input_output_response(loop, T, np.full(steps, R), X0=0.0)
@@ -217,8 +235,15 @@ def control_closed_loop(pr, steps=STEPS):
         x = z[:n]
         return np.concatenate([output_c(t, z[n:], np.append(x, r), params), x])
 
-    sys_ = ct.nlsys(update, output, inputs=["r"], outputs=["u"] + [f"x[{i}]" for i in range(n)],
-                    states=3 * n + 2, dt=H, name="closed_loop")
+    sys_ = ct.nlsys(
+        update,
+        output,
+        inputs=["r"],
+        outputs=["u"] + [f"x[{i}]" for i in range(n)],
+        states=3 * n + 2,
+        dt=H,
+        name="closed_loop",
+    )
     T = np.arange(steps) * H
     resp = ct.input_output_response(sys_, T, np.full(steps, R), X0=np.zeros(3 * n + 2))
     del m
@@ -235,7 +260,7 @@ def scipy_continuous(pr, steps=STEPS, rtol=1e-6, atol=1e-9):
     gc, edge = pr.gc, pr.edge
 
     def sig(z):
-        x, xr, thI, thc = z[:n], z[n:2 * n], z[2 * n:2 * n + m], z[2 * n + m]
+        x, xr, thI, thc = z[:n], z[n : 2 * n], z[2 * n : 2 * n + m], z[2 * n + m]
         S = float((x - xr) @ Pb)
         w = np.append(x, R)
         eta = S * w
@@ -252,8 +277,9 @@ def scipy_continuous(pr, steps=STEPS, rtol=1e-6, atol=1e-9):
         return np.concatenate([A @ x + b * u, Ar @ xr + br * (R + uc), -GI @ eta, [dthc]])
 
     T = np.arange(steps) * H
-    sol = solve_ivp(rhs, (0.0, T[-1]), np.zeros(3 * n + 2), method="RK45", t_eval=T,
-                    rtol=rtol, atol=atol)
+    sol = solve_ivp(
+        rhs, (0.0, T[-1]), np.zeros(3 * n + 2), method="RK45", t_eval=T, rtol=rtol, atol=atol
+    )
     Z = sol.y.T
     U = np.empty(steps)
     for k in range(steps):
@@ -263,6 +289,7 @@ def scipy_continuous(pr, steps=STEPS, rtol=1e-6, atol=1e-9):
 
 
 # ---- timing -------------------------------------------------------------------------------
+
 
 def timed(fn, number, repeat):
     """Per-call seconds of fn: (best, median) over `repeat` repeats of `number` calls."""
@@ -309,14 +336,17 @@ def header():
         ctv = control.__version__
     except ImportError:
         ctv = "(missing)"
-    print(f"bench_python: CPU {model}, {os.cpu_count()} CPUs, load average "
-          f"{'/'.join(f'{x:.1f}' for x in os.getloadavg())}; Python "
-          f"{platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
-          f"control {ctv}, tmrac {tmrac.__version__} ({os.path.dirname(tmrac.__file__)}); "
-          f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}")
+    print(
+        f"bench_python: CPU {model}, {os.cpu_count()} CPUs, load average "
+        f"{'/'.join(f'{x:.1f}' for x in os.getloadavg())}; Python "
+        f"{platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
+        f"control {ctv}, tmrac {tmrac.__version__} ({os.path.dirname(tmrac.__file__)}); "
+        f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}"
+    )
 
 
 # ---- 1. simulate against the peers -----------------------------------------------------
+
 
 def _has_signals_arg():
     import inspect
@@ -360,13 +390,25 @@ def bench_simulate(pr, quick):
 
     rows = [("tmrac.simulate (all 12 signals)", t_tm)]
     if _has_signals_arg():
-        sim_ux = lambda: tmrac.simulate(plant, ctrl, r=R, t_final=STEPS * H,  # noqa: E731
-                                        signals=("u", "x"))
+        sim_ux = lambda: tmrac.simulate(
+            plant,
+            ctrl,
+            r=R,
+            t_final=STEPS * H,  # noqa: E731
+            signals=("u", "x"),
+        )
         rows.append(("tmrac.simulate(signals=('u','x'))", timed(sim_ux, 20, 15)))
     t_ux = rows[1][1] if len(rows) == 2 else None
-    rows.append(("tmrac.simulate(record_every=100)",
-                 timed(lambda: tmrac.simulate(plant, ctrl, r=R, t_final=STEPS * H,
-                                              record_every=100), 20, 15)))
+    rows.append(
+        (
+            "tmrac.simulate(record_every=100)",
+            timed(
+                lambda: tmrac.simulate(plant, ctrl, r=R, t_final=STEPS * H, record_every=100),
+                20,
+                15,
+            ),
+        )
+    )
 
     def sim_touch_all():  # the default, then every field read once (derived ones computed)
         res_k = sim()
@@ -378,7 +420,12 @@ def bench_simulate(pr, quick):
     peers = [
         ("(a) plain Python loop", lambda: plain_python(pr), 1, 3 if quick else 5),
         ("(b) NumPy per-step loop", lambda: numpy_loop(pr), 1, 3 if quick else 5),
-        ("(c1) python-control interconnect", lambda: control_interconnect(pr), 1, 2 if quick else 3),
+        (
+            "(c1) python-control interconnect",
+            lambda: control_interconnect(pr),
+            1,
+            2 if quick else 3,
+        ),
         ("(c2) python-control 1 nlsys", lambda: control_closed_loop(pr), 1, 2 if quick else 3),
         ("(d) scipy solve_ivp RK45", lambda: scipy_continuous(pr), 1, 3 if quick else 5),
     ]
@@ -386,14 +433,20 @@ def bench_simulate(pr, quick):
     print(f"  {'tmrac':<36}{'best':>12}{'median':>12}{'ns/step':>10}")
     for name, t in rows:
         print(f"  {name:<36}{fmt_t(t[0]):>12}{fmt_t(t[1]):>12}{t[0] / STEPS * 1e9:>10.0f}")
-    print("  (all 12 signals: the loop records x, xr, theta, u, ua, uc, S, theta_c; e, omega, the "
-          "tube edges, t, d and the band are derived on first access, which the last row includes)")
-    print(f"  (20 calls x 15 repeats, each call's result dropped at once. Of a call and the freeing "
-          f"of its result: {100 * shares[0]:.0f}% inside the C++ call "
-          f"_core.simulate_state_feedback (loop, output allocation, first touch), "
-          f"{100 * shares[1]:.0f}% Python wrapper, {100 * shares[2]:.0f}% freeing the arrays)")
-    print(f"  {'peer (u and x kept)':<36}{'best':>12}{'median':>12}{'peer / simulate':>18}"
-          f"{'peer / simulate':>17}{'max|u - u_tmrac|':>18}{'max|x - x_tmrac|':>18}")
+    print(
+        "  (all 12 signals: the loop records x, xr, theta, u, ua, uc, S, theta_c; e, omega, the "
+        "tube edges, t, d and the band are derived on first access, which the last row includes)"
+    )
+    print(
+        f"  (20 calls x 15 repeats, each call's result dropped at once. Of a call and the freeing "
+        f"of its result: {100 * shares[0]:.0f}% inside the C++ call "
+        f"_core.simulate_state_feedback (loop, output allocation, first touch), "
+        f"{100 * shares[1]:.0f}% Python wrapper, {100 * shares[2]:.0f}% freeing the arrays)"
+    )
+    print(
+        f"  {'peer (u and x kept)':<36}{'best':>12}{'median':>12}{'peer / simulate':>18}"
+        f"{'peer / simulate':>17}{'max|u - u_tmrac|':>18}{'max|x - x_tmrac|':>18}"
+    )
     print(f"  {'':<36}{'':>12}{'':>12}{'best    median':>18}{'(u,x) best':>17}")
     out = {}
     for name, fn, number, repeat in peers:
@@ -405,8 +458,10 @@ def bench_simulate(pr, quick):
         du, dx = np.max(np.abs(u - u_ref)), np.max(np.abs(x - x_ref))
         extra = f"  ({got[2]} RHS calls)" if len(got) > 2 else ""
         ux = f"{t[0] / t_ux[0]:>16.0f}x" if t_ux else f"{'-':>17}"
-        print(f"  {name:<36}{fmt_t(t[0]):>12}{fmt_t(t[1]):>12}"
-              f"{t[0] / t_tm[0]:>9.0f}x {t[1] / t_tm[1]:>6.0f}x{ux}{du:>18.2e}{dx:>18.2e}{extra}")
+        print(
+            f"  {name:<36}{fmt_t(t[0]):>12}{fmt_t(t[1]):>12}"
+            f"{t[0] / t_tm[0]:>9.0f}x {t[1] / t_tm[1]:>6.0f}x{ux}{du:>18.2e}{dx:>18.2e}{extra}"
+        )
         out[name] = (t[0] / t_tm[0], t[1] / t_tm[1], t[0] / t_ux[0] if t_ux else None)
     c1, c2 = out["(c1) python-control interconnect"], out["(c2) python-control 1 nlsys"]
     npl = out["(b) NumPy per-step loop"]
@@ -415,17 +470,22 @@ def bench_simulate(pr, quick):
     def verdict(x, target):
         return f"{x:.0f}x -> {'MET' if x >= target else 'NOT MET'}"
 
-    print(f"  targets, default simulate (all signals), best/best: >= 1000x python-control (the "
-          f"faster variant, c2): {verdict(pc, 1000)}; >= 100x NumPy loop: "
-          f"{verdict(npl[0], 100)}")
+    print(
+        f"  targets, default simulate (all signals), best/best: >= 1000x python-control (the "
+        f"faster variant, c2): {verdict(pc, 1000)}; >= 100x NumPy loop: "
+        f"{verdict(npl[0], 100)}"
+    )
     if t_ux:
-        print(f"  same targets against simulate(signals=('u','x')), which keeps what the peers "
-              f"keep: python-control {verdict(min(c1[2], c2[2]), 1000)}; NumPy loop "
-              f"{verdict(npl[2], 100)}")
+        print(
+            f"  same targets against simulate(signals=('u','x')), which keeps what the peers "
+            f"keep: python-control {verdict(min(c1[2], c2[2]), 1000)}; NumPy loop "
+            f"{verdict(npl[2], 100)}"
+        )
     return t_tm
 
 
 # ---- 2. ctrl.step from Python against the binding floor --------------------------------
+
 
 def bench_binding(quick):
     pr = Problem(1)
@@ -437,7 +497,7 @@ def bench_binding(quick):
     noop = getattr(ctrl, "_noop", None)  # a bound method that does nothing (newer builds)
 
     def loop_empty():
-        for x in xs:
+        for _x in xs:
             pass
 
     def loop_step():
@@ -446,23 +506,23 @@ def bench_binding(quick):
             step(x, R)
 
     def loop_u():
-        for x in xs:
+        for _x in xs:
             get_u(ctrl)
 
     def loop_order():
-        for x in xs:
+        for _x in xs:
             get_order(ctrl)
 
     def loop_reset():
-        for x in xs:
+        for _x in xs:
             reset()
 
     def loop_band():
-        for x in xs:
+        for _x in xs:
             set_band(-1.0, 1.0)
 
     def loop_noop():
-        for x in xs:
+        for _x in xs:
             noop()
 
     repeat = 5 if quick else 9
@@ -481,22 +541,29 @@ def bench_binding(quick):
     floor_name = min((r[0] for r in rows[2:]), key=lambda k: t[k][0])
     floor = t[floor_name][0] / STEPS
     stp = t["ctrl.step(x, r)"][0] / STEPS
-    print(f"\nctrl.step from Python, per call (Example 1; x: the (1,) float64 rows of a run; "
-          f"{STEPS} calls x 3 x {repeat} repeats; times include the loop)")
+    print(
+        f"\nctrl.step from Python, per call (Example 1; x: the (1,) float64 rows of a run; "
+        f"{STEPS} calls x 3 x {repeat} repeats; times include the loop)"
+    )
     print(f"  {'call':<46}{'best':>12}{'median':>12}{'minus loop':>12}")
     for name, _ in rows:
         b, m = t[name][0] / STEPS, t[name][1] / STEPS
         print(f"  {name:<46}{fmt_t(b):>12}{fmt_t(m):>12}{fmt_t(max(b - empty, 0.0)):>12}")
     ratio = stp / floor
     ratio_net = (stp - empty) / max(floor - empty, 1e-12)
-    print(f"  binding floor = cheapest bound call: {floor_name.split('  ')[0]}. The bound object "
-          f"holds StateFeedbackTMRAC<1>: its C++ step alone is step_bench's 'fixed' n=1 row")
-    print(f"  ctrl.step / floor = {ratio:.2f}x (loop included), {ratio_net:.2f}x (loop "
-          f"subtracted); target <= 3x -> {'MET' if ratio <= 3 else 'NOT MET'}"
-          f"{'' if ratio_net <= 3 else ' (NOT MET with the loop subtracted)'}")
+    print(
+        f"  binding floor = cheapest bound call: {floor_name.split('  ')[0]}. The bound object "
+        f"holds StateFeedbackTMRAC<1>: its C++ step alone is step_bench's 'fixed' n=1 row"
+    )
+    print(
+        f"  ctrl.step / floor = {ratio:.2f}x (loop included), {ratio_net:.2f}x (loop "
+        f"subtracted); target <= 3x -> {'MET' if ratio <= 3 else 'NOT MET'}"
+        f"{'' if ratio_net <= 3 else ' (NOT MET with the loop subtracted)'}"
+    )
 
 
 # ---- 3. simulate_many ---------------------------------------------------------------------
+
 
 def bench_many(quick):
     pr = Problem(1)
@@ -506,8 +573,7 @@ def bench_many(quick):
     steps_total = cases * STEPS
 
     def run(nt):
-        return tmrac.simulate_many(plant, ctrls, r=R, t_final=STEPS * H, n_threads=nt,
-                                   signals=())
+        return tmrac.simulate_many(plant, ctrls, r=R, t_final=STEPS * H, n_threads=nt, signals=())
 
     r1, r2 = run(1), run(2)
     same = np.array_equal(r1.effort, r2.effort)
@@ -547,22 +613,31 @@ def bench_many(quick):
     t2 = (min(t_many[2]), statistics.median(t_many[2]))
     util = {nt: cpu[nt] / wall[nt] for nt in (1, 2)}
     ts = timed(lambda: tmrac.simulate(plant, ctrls[0], r=R, t_final=STEPS * H), 20, 5)
-    print(f"\ntmrac.simulate_many: {cases} cases of Example 1 x {STEPS} steps, signals=(), "
-          f"best/median of {repeat}, 1- and 2-thread runs interleaved")
-    print(f"  {'threads':<10}{'best':>12}{'median':>12}{'steps/s (best)':>18}"
-          f"{'CPU time / wall':>18}")
+    print(
+        f"\ntmrac.simulate_many: {cases} cases of Example 1 x {STEPS} steps, signals=(), "
+        f"best/median of {repeat}, 1- and 2-thread runs interleaved"
+    )
+    print(
+        f"  {'threads':<10}{'best':>12}{'median':>12}{'steps/s (best)':>18}{'CPU time / wall':>18}"
+    )
     for nt, t in ((1, t1), (2, t2)):
-        print(f"  {nt:<10}{fmt_t(t[0]):>12}{fmt_t(t[1]):>12}{steps_total / t[0]:>18.3e}"
-              f"{util[nt]:>18.2f}")
+        print(
+            f"  {nt:<10}{fmt_t(t[0]):>12}{fmt_t(t[1]):>12}{steps_total / t[0]:>18.3e}"
+            f"{util[nt]:>18.2f}"
+        )
     print(f"  (tmrac.simulate, one case with all signals: {STEPS / ts[0]:.3e} steps/s best)")
     sp, spm = t1[0] / t2[0], t1[1] / t2[1]
     rsp = min(ref_t[1]) / min(ref_t[2])
     rspm = statistics.median(ref_t[1]) / statistics.median(ref_t[2])
-    print(f"  2 threads / 1 thread speed-up: {sp:.2f}x best, {spm:.2f}x median; target >= 1.7x "
-          f"-> {'MET' if sp >= 1.7 else 'NOT MET'}; results identical across thread counts: "
-          f"{same}")
-    print(f"  reference, sha256 of 8 MB per thread (GIL released), same run: {rsp:.2f}x best, "
-          f"{rspm:.2f}x median: what the machine gave 2 threads meanwhile")
+    print(
+        f"  2 threads / 1 thread speed-up: {sp:.2f}x best, {spm:.2f}x median; target >= 1.7x "
+        f"-> {'MET' if sp >= 1.7 else 'NOT MET'}; results identical across thread counts: "
+        f"{same}"
+    )
+    print(
+        f"  reference, sha256 of 8 MB per thread (GIL released), same run: {rsp:.2f}x best, "
+        f"{rspm:.2f}x median: what the machine gave 2 threads meanwhile"
+    )
 
 
 def main(argv=None):
@@ -575,8 +650,10 @@ def main(argv=None):
         bench_simulate(Problem(n), args.quick)
     bench_binding(args.quick)
     bench_many(args.quick)
-    print(f"\nbench_python: {time.perf_counter() - t0:.0f} s, load average now "
-          f"{'/'.join(f'{x:.1f}' for x in os.getloadavg())}")
+    print(
+        f"\nbench_python: {time.perf_counter() - t0:.0f} s, load average now "
+        f"{'/'.join(f'{x:.1f}' for x in os.getloadavg())}"
+    )
 
 
 if __name__ == "__main__":

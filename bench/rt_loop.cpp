@@ -18,8 +18,8 @@
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/resource.h>
-#include <unistd.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <cmath>
@@ -55,8 +55,8 @@ double steal_ms_now() {
   std::FILE* f = std::fopen("/proc/stat", "r");
   if (!f) return NAN;
   unsigned long long v[8] = {};
-  const int got = std::fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1],
-                              &v[2], &v[3], &v[4], &v[5], &v[6], &v[7]);
+  const int got = std::fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2],
+                              &v[3], &v[4], &v[5], &v[6], &v[7]);
   std::fclose(f);
   if (got != 8) return NAN;
   return 1000.0 * static_cast<double>(v[7]) / static_cast<double>(sysconf(_SC_CLK_TCK));
@@ -126,8 +126,8 @@ RtResult rt_run(int n, double rate_hz, double seconds) {
 }
 
 void print_stats_row(const char* label, const char* what, const bench::Stats& s) {
-  std::printf("  %-22s %-11s %9.0f %9.0f %9.0f %9.0f %10.0f\n", label, what, s.mean, s.p50,
-              s.p99, s.p999, s.max);
+  std::printf("  %-22s %-11s %9.0f %9.0f %9.0f %9.0f %10.0f\n", label, what, s.mean, s.p50, s.p99,
+              s.p999, s.max);
 }
 
 void report(const char* label, const RtResult& r) {
@@ -136,8 +136,9 @@ void report(const char* label, const RtResult& r) {
   print_stats_row("", "wake jitter", r.jitter);
   std::printf("  %-22s releases %ld, missed deadlines %ld (%.3f%%), wake-ups later than a period "
               "%ld in %ld stall episodes, bad steps %ld\n",
-              "", r.releases, r.missed, 100.0 * static_cast<double>(r.missed) /
-              static_cast<double>(r.releases), r.late_by_period, r.stalls, r.bad);
+              "", r.releases, r.missed,
+              100.0 * static_cast<double>(r.missed) / static_cast<double>(r.releases),
+              r.late_by_period, r.stalls, r.bad);
   std::printf("  %-22s during the run: VM steal time %.0f ms (all vCPUs), involuntary context "
               "switches of this thread %ld\n",
               "", r.steal_ms, r.invol_switches);
@@ -160,8 +161,10 @@ int main(int argc, char** argv) {
   const bool locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
   const int lock_errno = locked ? 0 : errno;
   std::printf("SCHED_FIFO priority 80: %s; mlockall: %s\n",
-              fifo ? "USED" : (std::string("not permitted (") + std::strerror(fifo_errno) +
-                               "), running SCHED_OTHER").c_str(),
+              fifo ? "USED"
+                   : (std::string("not permitted (") + std::strerror(fifo_errno) +
+                      "), running SCHED_OTHER")
+                         .c_str(),
               locked ? "yes" : (std::string("no (") + std::strerror(lock_errno) + ")").c_str());
 
   // Cost of one CLOCK_MONOTONIC read (every latency below includes one).

@@ -41,8 +41,7 @@ def run(cmd, capture=True, **kw):
     if not capture:
         subprocess.run(cmd, check=True, **kw)
         return ""
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            **kw)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
     lines = []
     for line in proc.stdout:
         line = line.rstrip("\n")
@@ -62,18 +61,30 @@ def machine():
     cxx = "(unknown)"
     for c in ("c++", "g++", "clang++"):
         if shutil.which(c):
-            cxx = subprocess.run([c, "--version"], capture_output=True,
-                                 text=True).stdout.splitlines()[0]
+            cxx = subprocess.run(
+                [c, "--version"], capture_output=True, text=True
+            ).stdout.splitlines()[0]
             break
-    say(f"machine: {model}; {os.cpu_count()} CPUs; {platform.platform()}; compiler {cxx}; "
+    say(
+        f"machine: {model}; {os.cpu_count()} CPUs; {platform.platform()}; compiler {cxx}; "
         f"Python {platform.python_version()}; load average "
-        f"{'/'.join(f'{x:.2f}' for x in os.getloadavg())}")
-    rev = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True,
-                         text=True).stdout.strip() or "(no git)"
-    dirty = subprocess.run(["git", "-C", ROOT, "status", "--porcelain", "--untracked-files=no"],
-                           capture_output=True, text=True).stdout.strip()
-    say(f"tree: {rev}{' + uncommitted changes' if dirty else ''} (the C++ benchmarks build "
-        f"these headers; the Python one imports the installed tmrac)")
+        f"{'/'.join(f'{x:.2f}' for x in os.getloadavg())}"
+    )
+    rev = (
+        subprocess.run(
+            ["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+        ).stdout.strip()
+        or "(no git)"
+    )
+    dirty = subprocess.run(
+        ["git", "-C", ROOT, "status", "--porcelain", "--untracked-files=no"],
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
+    say(
+        f"tree: {rev}{' + uncommitted changes' if dirty else ''} (the C++ benchmarks build "
+        f"these headers; the Python one imports the installed tmrac)"
+    )
 
 
 def ensure_python_deps():
@@ -83,12 +94,19 @@ def ensure_python_deps():
 
 
 def build(native):
-    cfg = ["cmake", "-S", ROOT, "-B", BUILD, "-DTMRAC_BUILD_BENCH=ON",
-           "-DCMAKE_BUILD_TYPE=Release", f"-DTMRAC_BENCH_NATIVE={'ON' if native else 'OFF'}"]
+    cfg = [
+        "cmake",
+        "-S",
+        ROOT,
+        "-B",
+        BUILD,
+        "-DTMRAC_BUILD_BENCH=ON",
+        "-DCMAKE_BUILD_TYPE=Release",
+        f"-DTMRAC_BENCH_NATIVE={'ON' if native else 'OFF'}",
+    ]
     run(cfg)
     targets = ["step_bench", "rt_loop"] + (["step_bench_native"] if native else [])
-    run(["cmake", "--build", BUILD, "-j", str(min(2, os.cpu_count() or 1)), "--target",
-         *targets])
+    run(["cmake", "--build", BUILD, "-j", str(min(2, os.cpu_count() or 1)), "--target", *targets])
 
 
 def exe(name):
@@ -117,8 +135,10 @@ def main():
         reps = ["--reps", "1000"] if args.quick else []
         phase("C++ step cost: step_bench", lambda: run([exe("step_bench"), *reps]))
         if args.native:
-            phase("C++ step cost: step_bench_native (-march=native)",
-                  lambda: run([exe("step_bench_native"), *reps]))
+            phase(
+                "C++ step cost: step_bench_native (-march=native)",
+                lambda: run([exe("step_bench_native"), *reps]),
+            )
     if args.only in (None, "rt"):
         secs = ["--seconds", "1.5" if args.quick else "3"]
         phase("real-time loop: rt_loop", lambda: run([exe("rt_loop"), *secs]))

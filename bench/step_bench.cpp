@@ -60,13 +60,23 @@ bool have_fma() {
 //! ns per FMA with 12 independent chains (throughput-bound).
 double fma_independent_ns(long iters) {
 #if defined(__x86_64__)
-  double a0 = 1, a1 = 2, a2 = 3, a3 = 4, a4 = 5, a5 = 6, a6 = 7, a7 = 8, a8 = 9, a9 = 10,
-         a10 = 11, a11 = 12;
+  double a0 = 1, a1 = 2, a2 = 3, a3 = 4, a4 = 5, a5 = 6, a6 = 7, a7 = 8, a8 = 9, a9 = 10, a10 = 11,
+         a11 = 12;
   const double x = 1.0000001, y = 1e-9;
   const auto t0 = Clock::now();
   for (long i = 0; i < iters; ++i) {
-    FMA1(a0); FMA1(a1); FMA1(a2); FMA1(a3); FMA1(a4); FMA1(a5);
-    FMA1(a6); FMA1(a7); FMA1(a8); FMA1(a9); FMA1(a10); FMA1(a11);
+    FMA1(a0);
+    FMA1(a1);
+    FMA1(a2);
+    FMA1(a3);
+    FMA1(a4);
+    FMA1(a5);
+    FMA1(a6);
+    FMA1(a7);
+    FMA1(a8);
+    FMA1(a9);
+    FMA1(a10);
+    FMA1(a11);
   }
   const double t = ns_since(t0);
   volatile double sink = a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7 + a8 + a9 + a10 + a11;
@@ -80,21 +90,21 @@ double fma_independent_ns(long iters) {
 
 //! ns per instruction along one dependent chain (latency-bound) of `op`, 4 per iteration.
 #if defined(__x86_64__)
-#define DEP_CHAIN(name, insn, x0, xv)                                        \
-  double name(long iters) {                                                  \
-    double a0 = x0;                                                          \
-    const double x = xv;                                                     \
-    const auto t0 = Clock::now();                                            \
-    for (long i = 0; i < iters; ++i) {                                       \
-      asm(insn " %1, %0" : "+x"(a0) : "x"(x));                               \
-      asm(insn " %1, %0" : "+x"(a0) : "x"(x));                               \
-      asm(insn " %1, %0" : "+x"(a0) : "x"(x));                               \
-      asm(insn " %1, %0" : "+x"(a0) : "x"(x));                               \
-    }                                                                        \
-    const double t = ns_since(t0);                                           \
-    volatile double sink = a0;                                               \
-    (void)sink;                                                              \
-    return t / (4.0 * static_cast<double>(iters));                           \
+#define DEP_CHAIN(name, insn, x0, xv)              \
+  double name(long iters) {                        \
+    double a0 = x0;                                \
+    const double x = xv;                           \
+    const auto t0 = Clock::now();                  \
+    for (long i = 0; i < iters; ++i) {             \
+      asm(insn " %1, %0" : "+x"(a0) : "x"(x));     \
+      asm(insn " %1, %0" : "+x"(a0) : "x"(x));     \
+      asm(insn " %1, %0" : "+x"(a0) : "x"(x));     \
+      asm(insn " %1, %0" : "+x"(a0) : "x"(x));     \
+    }                                              \
+    const double t = ns_since(t0);                 \
+    volatile double sink = a0;                     \
+    (void)sink;                                    \
+    return t / (4.0 * static_cast<double>(iters)); \
   }
 DEP_CHAIN(add_dependent_ns, "addsd", 1.0, 1e-9)
 DEP_CHAIN(mul_dependent_ns, "mulsd", 1.0, 1.0)
@@ -108,7 +118,10 @@ double fma_dependent_ns(long iters) {
   const double x = 1.0000001, y = 1e-9;
   const auto t0 = Clock::now();
   for (long i = 0; i < iters; ++i) {
-    FMA1(a0); FMA1(a0); FMA1(a0); FMA1(a0);
+    FMA1(a0);
+    FMA1(a0);
+    FMA1(a0);
+    FMA1(a0);
   }
   const double t = ns_since(t0);
   volatile double sink = a0;
@@ -128,8 +141,18 @@ double muladd_independent_ns(long iters) {
   const double x = 1.0, y = 1e-9;
   const auto t0 = Clock::now();
   for (long i = 0; i < iters; ++i) {
-    MUL1(m0); ADD1(a0); MUL1(m1); ADD1(a1); MUL1(m2); ADD1(a2);
-    MUL1(m3); ADD1(a3); MUL1(m4); ADD1(a4); MUL1(m5); ADD1(a5);
+    MUL1(m0);
+    ADD1(a0);
+    MUL1(m1);
+    ADD1(a1);
+    MUL1(m2);
+    ADD1(a2);
+    MUL1(m3);
+    ADD1(a3);
+    MUL1(m4);
+    ADD1(a4);
+    MUL1(m5);
+    ADD1(a5);
   }
   const double t = ns_since(t0);
   volatile double sink = m0 + m1 + m2 + m3 + m4 + m5 + a0 + a1 + a2 + a3 + a4 + a5;
@@ -346,8 +369,7 @@ void print_row(int n, const char* kind, const Result& r, const Calibration& cal)
               "%5.2f  %s\n",
               n, kind, r.step.mean, r.step.min, r.step.p50, r.step.p99, r.step.max, r.loop.p50,
               r.plant.p50, r.replay.p50, flops, floor_ns, r.step.p50 / floor_ns, lat_ns,
-              r.step.p50 / lat_ns,
-              !r.finite ? "NON-FINITE/BAD STATUS" : (r.same_u ? "yes" : "NO"));
+              r.step.p50 / lat_ns, !r.finite ? "NON-FINITE/BAD STATUS" : (r.same_u ? "yes" : "NO"));
 }
 
 }  // namespace
@@ -391,7 +413,8 @@ int main(int argc, char** argv) {
   print_row(8, "fixed", run<8>(8, reps, batch, run_len), cal);
   print_row(8, "dynamic", run<Eigen::Dynamic>(8, reps, batch, run_len), cal);
   std::printf("\nthroughput: 4 independent closed loops stepped round-robin in one thread, "
-              "%d x 4 steps per repetition, p50 of (loops - plants) per step\n", batch);
+              "%d x 4 steps per repetition, p50 of (loops - plants) per step\n",
+              batch);
   std::printf("  n  size     step   flop   step/\n");
   std::printf("              ns     floor  floor\n");
   print_interleaved(1, interleaved<1>(1, reps / 4, batch), cal);

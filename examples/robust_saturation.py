@@ -21,8 +21,7 @@ import tmrac
 
 def controller(**kw):
     ref = tmrac.ReferenceModel(A=[[-5.0]], b=[2.0])
-    args = dict(dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, gamma_c=1.0, eps=0.5,
-                Q=5.0)
+    args = dict(dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, gamma_c=1.0, eps=0.5, Q=5.0)
     args.update(kw)
     return tmrac.StateFeedbackTMRAC(ref, **args)
 
@@ -30,30 +29,38 @@ def controller(**kw):
 def run(r, t_final, u_max):
     plant = tmrac.LinearPlant(A=[[1.0]], b=[0.5])
     free = tmrac.simulate(plant, controller(), r, t_final)
-    limited = {hedge: tmrac.simulate(plant, controller(u_max=u_max, hedge=hedge), r, t_final,
-                                     max_abs=1e3)
-               for hedge in (True, False)}
+    limited = {
+        hedge: tmrac.simulate(plant, controller(u_max=u_max, hedge=hedge), r, t_final, max_abs=1e3)
+        for hedge in (True, False)
+    }
     return free, limited
 
 
 def table(free, limited, u_max):
-    rows = [("no limit", free)] + [(f"|u|<={u_max:g}, hedge={h}", limited[h]) for h in (True, False)]
-    head = (f"{'run':<24}{'peak|u|':>9}{'peak|u_cmd|':>13}{'sat. steps':>12}{'peak|theta|':>13}"
-            f"{'peak y':>9}{'max|e|':>9}{'|e(T)|':>10}")
+    rows = [("no limit", free)] + [
+        (f"|u|<={u_max:g}, hedge={h}", limited[h]) for h in (True, False)
+    ]
+    head = (
+        f"{'run':<24}{'peak|u|':>9}{'peak|u_cmd|':>13}{'sat. steps':>12}{'peak|theta|':>13}"
+        f"{'peak y':>9}{'max|e|':>9}{'|e(T)|':>10}"
+    )
     lines = [head, "-" * len(head)]
     for name, res in rows:
         u_cmd = res.ua + res.uc
         y = res.x[:, 0]
-        lines.append(f"{name:<24}{np.abs(res.u).max():>9.3f}{np.abs(u_cmd).max():>13.3f}"
-                     f"{int(np.sum(np.abs(u_cmd) > np.abs(res.u))):>12d}"
-                     f"{np.abs(res.theta).max():>13.3f}{np.abs(y).max():>9.3f}"
-                     f"{np.abs(res.e[:, 0]).max():>9.3f}{abs(res.e[-1, 0]):>10.1e}")
+        lines.append(
+            f"{name:<24}{np.abs(res.u).max():>9.3f}{np.abs(u_cmd).max():>13.3f}"
+            f"{int(np.sum(np.abs(u_cmd) > np.abs(res.u))):>12d}"
+            f"{np.abs(res.theta).max():>13.3f}{np.abs(y).max():>9.3f}"
+            f"{np.abs(res.e[:, 0]).max():>9.3f}{abs(res.e[-1, 0]):>10.1e}"
+        )
     return "\n".join(lines)
 
 
 def figure(free, limited, u_max, r):
-    from tmrac import plot  # noqa: F401  (selects a non-interactive backend when headless)
     import matplotlib.pyplot as plt
+
+    from tmrac import plot  # noqa: F401  (selects a non-interactive backend when headless)
 
     fig, axes = plt.subplots(3, 2, sharex=True, sharey="row", figsize=(11, 8))
     t = free.t
@@ -61,11 +68,11 @@ def figure(free, limited, u_max, r):
         res = limited[hedge]
         ax_y, ax_u, ax_th = axes[:, col]
         ax_y.plot(t, free.x[:, 0], color="0.7", lw=1.0, label="$y$, no limit")
-        ax_y.plot(t, res.xr[:, 0], "r--", lw=1.2,
-                  label="$y_r$ (hedged)" if hedge else "$y_r$")
+        ax_y.plot(t, res.xr[:, 0], "r--", lw=1.2, label="$y_r$ (hedged)" if hedge else "$y_r$")
         ax_y.plot(t, res.x[:, 0], "b", lw=1.2, label="$y$")
-        ax_y.set_title(f"$|u| \\leq {u_max:g}$, " + ("with hedging" if hedge
-                                                     else "without hedging"))
+        ax_y.set_title(
+            f"$|u| \\leq {u_max:g}$, " + ("with hedging" if hedge else "without hedging")
+        )
         u_cmd = res.ua + res.uc
         ax_u.plot(t, free.u, color="0.7", lw=1.0, label="$u$, no limit")
         ax_u.plot(t, u_cmd, color="tab:orange", lw=1.2, label="$u_{command}$")
@@ -73,8 +80,9 @@ def figure(free, limited, u_max, r):
         for s in (-1, 1):
             ax_u.axhline(s * u_max, color="k", lw=0.8, ls=":")
         for i, name in enumerate(("\\theta_x", "\\theta_r")):
-            ax_th.plot(t, free.theta[:, i], color="0.7", lw=1.0,
-                       label="no limit" if i == 0 else None)
+            ax_th.plot(
+                t, free.theta[:, i], color="0.7", lw=1.0, label="no limit" if i == 0 else None
+            )
             ax_th.plot(t, res.theta[:, i], lw=1.2, label=f"${name}$")
         ax_th.plot(t, res.theta_c, lw=1.0, ls="--", label="$\\theta_c$")
         ax_th.set_xlabel("t [s]")

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Every test of tmrac: installs what they need, then the C++ tests (CTest,
-# plain and under AddressSanitizer + UBSan) and the Python tests (pytest).
+# Every test of tmrac: installs what they need, then the style checks, the API reference
+# build, the C++ tests (CTest, plain and under AddressSanitizer + UBSan), the installed
+# C++ package and the Python tests (pytest).
 # PYTHON selects the interpreter (default: python3). Extra arguments go to pytest.
 # TMRAC_SOAK_STEPS sets the C++ soak's steps per controller (default 1e8, about 12 s).
 set -euo pipefail
@@ -44,6 +45,12 @@ cmake_tests() {  # build dir, ctest arguments, targets, then CMake arguments
   # shellcheck disable=SC2086
   ctest --test-dir "$dir" --output-on-failure $ctest_args
 }
+stage "style: ruff (lint, format) and clang-format, read-only"
+PYTHON="$PY" bash tests/lint.sh
+
+stage "API reference: Sphinx over the docstrings, warnings as errors"
+PYTHON="$PY" bash docs/build.sh
+
 stage "C++ tests, Release (build and run, with the soak)"
 cmake_tests build/cpp "" all -DCMAKE_BUILD_TYPE=Release
 stage "C++ tests, Debug under AddressSanitizer + UBSan (build and run, no soak)"

@@ -11,8 +11,7 @@ GRID = np.linspace(0.0, 1.0, 20001)
 
 
 def example1(r, T=10.0, tube=None, plant_b=0.5, **kw):
-    opts = dict(dt=DT, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, gamma_c=1.0, eps=0.5,
-                Q=[[5.0]])
+    opts = dict(dt=DT, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, gamma_c=1.0, eps=0.5, Q=[[5.0]])
     opts.update(kw)
     ctrl = tmrac.StateFeedbackTMRAC(EX1_REF, **opts)
     return tmrac.simulate(tmrac.LinearPlant([[1.0]], [plant_b]), ctrl, r=r, t_final=T, tube=tube)
@@ -23,8 +22,16 @@ def three_state():
     b = np.array([0.0, 0.0, 1.5])
     Ar = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-6.0, -11.0, -6.0]])
     br = np.array([0.0, 0.0, 6.0])
-    ctrl = tmrac.StateFeedbackTMRAC(tmrac.ReferenceModel(A=Ar, b=br), dt=DT, tube=(-0.5, 1.0),
-                                    gamma_i=3.0, gamma_p=0.2, gamma_c=2.0, eps=0.5, Q=np.eye(3))
+    ctrl = tmrac.StateFeedbackTMRAC(
+        tmrac.ReferenceModel(A=Ar, b=br),
+        dt=DT,
+        tube=(-0.5, 1.0),
+        gamma_i=3.0,
+        gamma_p=0.2,
+        gamma_c=2.0,
+        eps=0.5,
+        Q=np.eye(3),
+    )
     plant = tmrac.LinearPlant(A, b, x0=[0.5, -0.2, 0.1])
     return tmrac.simulate(plant, ctrl, r=lambda t: 1.0 + 2.0 * np.sin(1.5 * t), t_final=8.0)
 
@@ -88,8 +95,9 @@ def test_interior_and_clamped_cases_occur(runs):
 
 # (b) projection: large gamma_c and a big initial tracking error (x_r(0) = 5, x(0) = 0)
 # drive theta_c onto s(1 + theta_c) = eps, with s = +1 and s = -1 (plant gain b < 0).
-PROJ = [(s, eps, xr0, r) for s in (1, -1) for eps in (0.5, 0.2) for xr0, r in ((5.0, 3.0),
-                                                                                (-5.0, 3.0))]
+PROJ = [
+    (s, eps, xr0, r) for s in (1, -1) for eps in (0.5, 0.2) for xr0, r in ((5.0, 3.0), (-5.0, 3.0))
+]
 
 
 @pytest.mark.parametrize("s,eps,xr0,r", PROJ)

@@ -24,8 +24,14 @@ CONFIGS = os.path.join(HERE, "..", "examples", "configs")
 
 def cli(*args, cwd=None):
     env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run([sys.executable, "-m", "tmrac.cli", *map(str, args)], cwd=cwd,
-                          env=env, capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "tmrac.cli", *map(str, args)],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def close(a, b):
@@ -52,17 +58,51 @@ def wrote(proc):
 def state_header(n):
     def cols(name, k):
         return [f"{name}_{j}" for j in range(k)]
-    return (["t", "r", "d", *cols("x", n), *cols("xr", n), *cols("e", n), *cols("xr_lower", n),
-             *cols("xr_upper", n), "u", "ua", "uc", "S", *cols("omega", n + 1),
-             *cols("theta", n + 1), "theta_c", "uc_lower", "uc_upper"])
+
+    return [
+        "t",
+        "r",
+        "d",
+        *cols("x", n),
+        *cols("xr", n),
+        *cols("e", n),
+        *cols("xr_lower", n),
+        *cols("xr_upper", n),
+        "u",
+        "ua",
+        "uc",
+        "S",
+        *cols("omega", n + 1),
+        *cols("theta", n + 1),
+        "theta_c",
+        "uc_lower",
+        "uc_upper",
+    ]
 
 
 def output_header(n):
     def cols(name, k):
         return [f"{name}_{j}" for j in range(k)]
-    return (["t", "r", "d", "y", "yr", "e", "yr_lower", "yr_upper", "u", "ua", "uc",
-             *cols("omega", 2 * n), *cols("theta", 2 * n), "theta_c", *cols("x", n),
-             "uc_lower", "uc_upper"])
+
+    return [
+        "t",
+        "r",
+        "d",
+        "y",
+        "yr",
+        "e",
+        "yr_lower",
+        "yr_upper",
+        "u",
+        "ua",
+        "uc",
+        *cols("omega", 2 * n),
+        *cols("theta", 2 * n),
+        "theta_c",
+        *cols("x", n),
+        "uc_lower",
+        "uc_upper",
+    ]
 
 
 def check_data(base, direct, header):
@@ -86,12 +126,20 @@ def example1_direct(r):
     ref = tmrac.ReferenceModel([[p["a_r"]]], [p["b_r"]])
     plant = tmrac.LinearPlant([[p["a"]]], [p["b"]], x0=[p["y0"]])
     gains = dict(gamma_i=p["gamma_i"], gamma_p=p["gamma_p"], Q=p["Q"])
-    tube = tmrac.simulate(plant, tmrac.StateFeedbackTMRAC(
-        ref, dt=p["dt"], tube=p["tube"], gamma_c=p["gamma_c"], eps=p["eps"], **gains),
-        r=r, t_final=p["t_final"])
-    classical = tmrac.simulate(plant, tmrac.StateFeedbackTMRAC(ref, dt=p["dt"], tube=None,
-                                                               **gains),
-                               r=r + tube.uc[-1], t_final=p["t_final"])
+    tube = tmrac.simulate(
+        plant,
+        tmrac.StateFeedbackTMRAC(
+            ref, dt=p["dt"], tube=p["tube"], gamma_c=p["gamma_c"], eps=p["eps"], **gains
+        ),
+        r=r,
+        t_final=p["t_final"],
+    )
+    classical = tmrac.simulate(
+        plant,
+        tmrac.StateFeedbackTMRAC(ref, dt=p["dt"], tube=None, **gains),
+        r=r + tube.uc[-1],
+        t_final=p["t_final"],
+    )
     return tube, classical
 
 
@@ -104,8 +152,13 @@ def test_example1(tmp_path):
     names = sorted(os.path.basename(p) for p in paths)
     assert names == sorted(
         ["fig2_example1_r+3.png", "fig3_example1_r-3.png", "fig4_example1_regressor_gains.png"]
-        + [f"example1_r{r}_{run}.{ext}" for r in ("+3", "-3") for run in ("tube", "classical")
-           for ext in ("npz", "csv")])
+        + [
+            f"example1_r{r}_{run}.{ext}"
+            for r in ("+3", "-3")
+            for run in ("tube", "classical")
+            for ext in ("npz", "csv")
+        ]
+    )
     for p in paths:
         if p.endswith(".png"):
             assert_png(p)
@@ -122,14 +175,30 @@ def test_example2(tmp_path):
     cmp = example2()
     assert cmp.table() in proc.stdout
     names = sorted(os.path.basename(p) for p in wrote(proc))
-    assert names == sorted(["fig5_example2.png", "example2_regressor_gains.png",
-                            "example2_tube.npz", "example2_tube.csv",
-                            "example2_classical.npz", "example2_classical.csv"])
+    assert names == sorted(
+        [
+            "fig5_example2.png",
+            "example2_regressor_gains.png",
+            "example2_tube.npz",
+            "example2_tube.csv",
+            "example2_classical.npz",
+            "example2_classical.csv",
+        ]
+    )
     assert_png(tmp_path / "out" / "fig5_example2.png")
     ref = tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0])
     plant = tmrac.LinearPlant.from_transfer_function([1.0, 3.0], [1.0, 3.0, -10.0])
-    ctrl = tmrac.OutputFeedbackTMRAC(ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1.0, 1.0),
-                                     gamma_i=5.0, gamma_p=0.5, gamma_c=1.0, eps=0.5)
+    ctrl = tmrac.OutputFeedbackTMRAC(
+        ref,
+        order=2,
+        lam=[1.0, 2.0],
+        dt=1e-3,
+        tube=(-1.0, 1.0),
+        gamma_i=5.0,
+        gamma_p=0.5,
+        gamma_c=1.0,
+        eps=0.5,
+    )
     direct = tmrac.simulate(plant, ctrl, r=-2.0, t_final=10.0)
     check_data(str(tmp_path / "out" / "example2_tube"), direct, output_header(2))
 
@@ -171,12 +240,21 @@ def test_run_config(tmp_path):
     assert_png(tmp_path / "out" / "second_tube.png")
     t = np.arange(1500) * 2e-3
     ref = tmrac.ReferenceModel([[0.0, 1.0], [-6.0, -5.0]], [0.0, 3.0])
-    ctrl = tmrac.StateFeedbackTMRAC(ref, dt=2e-3, tube=(-0.5, 0.5), gamma_p=0.2,
-                                    gamma_i=np.diag([4.0, 4.0, 2.0]), Q=np.diag([2.0, 1.0]))
-    direct = tmrac.simulate(tmrac.LinearPlant([[0.0, 1.0], [2.0, -1.0]], [0.0, 1.0],
-                                              x0=[0.5, 0.0]), ctrl,
-                            r=lambda tk: 1.0 if tk % 2.0 < 1.0 else -1.0,
-                            d=lambda tk: 0.2 * np.sin(2 * np.pi * 1.5 * tk), t_final=3.0)
+    ctrl = tmrac.StateFeedbackTMRAC(
+        ref,
+        dt=2e-3,
+        tube=(-0.5, 0.5),
+        gamma_p=0.2,
+        gamma_i=np.diag([4.0, 4.0, 2.0]),
+        Q=np.diag([2.0, 1.0]),
+    )
+    direct = tmrac.simulate(
+        tmrac.LinearPlant([[0.0, 1.0], [2.0, -1.0]], [0.0, 1.0], x0=[0.5, 0.0]),
+        ctrl,
+        r=lambda tk: 1.0 if tk % 2.0 < 1.0 else -1.0,
+        d=lambda tk: 0.2 * np.sin(2 * np.pi * 1.5 * tk),
+        t_final=3.0,
+    )
     close(direct.t, t)
     check_data(str(tmp_path / "out" / "second"), direct, state_header(2))
     summary = direct.summary()
@@ -192,9 +270,16 @@ def test_compare_example1_config(tmp_path):
     assert table in proc.stdout
     assert "adjusted r = r + u_c(T) = +4" in proc.stdout
     names = sorted(os.path.basename(p) for p in wrote(proc))
-    assert names == sorted(["example1_compare.png", "example1_compare.txt",
-                            "example1_tube.npz", "example1_tube.csv",
-                            "example1_classical.npz", "example1_classical.csv"])
+    assert names == sorted(
+        [
+            "example1_compare.png",
+            "example1_compare.txt",
+            "example1_tube.npz",
+            "example1_tube.csv",
+            "example1_classical.npz",
+            "example1_classical.csv",
+        ]
+    )
     assert_png(tmp_path / "example1_compare.png")
     assert table in (tmp_path / "example1_compare.txt").read_text()
     tube, classical = example1_direct(3.0)
@@ -215,8 +300,7 @@ def test_compare_with_varying_r_uses_the_same_r(tmp_path):
 
 
 def test_sweep_reports_progress_and_matches_single_runs(tmp_path):
-    proc = cli("run", os.path.join(CONFIGS, "sweep_gamma.toml"), "--outdir", tmp_path,
-               "--no-plot")
+    proc = cli("run", os.path.join(CONFIGS, "sweep_gamma.toml"), "--outdir", tmp_path, "--no-plot")
     assert proc.returncode == 0, proc.stderr
     for k in ("2/5 cases", "4/5 cases", "5/5 cases"):
         assert k in proc.stderr
@@ -229,10 +313,12 @@ def test_sweep_reports_progress_and_matches_single_runs(tmp_path):
     plant = tmrac.LinearPlant([[1.0]], [0.5])
     with np.load(tmp_path / "sweep_gamma_sweep.npz") as npz:
         for i, g in enumerate((1.0, 3.0, 9.0, 27.0, 81.0)):
-            ctrl = tmrac.StateFeedbackTMRAC(ref, dt=1e-3, tube=(-1.0, 1.0), gamma_i=g,
-                                            gamma_p=0.6, Q=5.0)
-            res = tmrac.simulate(plant, ctrl, t_final=10.0,
-                                 r=lambda tk: 3.0 if tk % 5.0 < 2.5 else -3.0)
+            ctrl = tmrac.StateFeedbackTMRAC(
+                ref, dt=1e-3, tube=(-1.0, 1.0), gamma_i=g, gamma_p=0.6, Q=5.0
+            )
+            res = tmrac.simulate(
+                plant, ctrl, t_final=10.0, r=lambda tk: 3.0 if tk % 5.0 < 2.5 else -3.0
+            )
             close(npz["u"][i], res.u)
             close(npz["uc"][i], res.uc)
             np.testing.assert_allclose(npz["effort"][i], res.effort(), rtol=1e-12)
@@ -240,8 +326,11 @@ def test_sweep_reports_progress_and_matches_single_runs(tmp_path):
 
 
 def test_sweep_figure(tmp_path):
-    text = open(os.path.join(CONFIGS, "sweep_gamma.toml")).read().replace(
-        "t_final = 10.0", "t_final = 1.0")
+    text = (
+        open(os.path.join(CONFIGS, "sweep_gamma.toml"))
+        .read()
+        .replace("t_final = 10.0", "t_final = 1.0")
+    )
     path = tmp_path / "short.toml"
     path.write_text(text)
     proc = cli("run", path, "--outdir", tmp_path, "-q")
@@ -259,15 +348,24 @@ def line_of(text, needle):
     return next(i for i, ln in enumerate(text.splitlines(), 1) if ln.strip().startswith(needle))
 
 
-@pytest.mark.parametrize("old, new, expected", [
-    ("gamma_i = 9.0", "gama_i = 9.0", "controller.gama_i: unknown key (line {n}); did you mean "
-                                      "gamma_i?"),
-    ("gamma_i = 9.0", "gamma_i = [[9.0, 0.0], [0.0, 9.0], [1.0, 1.0]]",
-     "controller.gamma_i: expected shape (2, 2), got (3, 2) (line {n})"),
-    ("t_final = 10.0", "", "run.t_final: missing required field (in table [run] at line {n})"),
-    ("eps = 0.5", 'eps = "half"', "controller.eps: expected a number, got a string (line {n})"),
-    ("eps = 0.5", "eps = = 0.5", "invalid TOML: "),
-])
+@pytest.mark.parametrize(
+    "old, new, expected",
+    [
+        (
+            "gamma_i = 9.0",
+            "gama_i = 9.0",
+            "controller.gama_i: unknown key (line {n}); did you mean gamma_i?",
+        ),
+        (
+            "gamma_i = 9.0",
+            "gamma_i = [[9.0, 0.0], [0.0, 9.0], [1.0, 1.0]]",
+            "controller.gamma_i: expected shape (2, 2), got (3, 2) (line {n})",
+        ),
+        ("t_final = 10.0", "", "run.t_final: missing required field (in table [run] at line {n})"),
+        ("eps = 0.5", 'eps = "half"', "controller.eps: expected a number, got a string (line {n})"),
+        ("eps = 0.5", "eps = = 0.5", "invalid TOML: "),
+    ],
+)
 def test_bad_config_exits_2_with_key_and_line(tmp_path, old, new, expected):
     text = BASE.replace(old, new)
     assert text != BASE
@@ -291,14 +389,19 @@ def test_compare_needs_a_tube(tmp_path):
     path.write_text(BASE.replace("tube = [-1.0, 1.0]", "tube = false"))
     proc = cli("compare", path, "--no-plot", "--outdir", tmp_path)
     assert proc.returncode == 2
-    assert f"controller.tube: compare needs a tube (tube = [lower, upper]) (line " \
-           f"{line_of(BASE, 'tube')})" in proc.stderr
+    assert (
+        f"controller.tube: compare needs a tube (tube = [lower, upper]) (line "
+        f"{line_of(BASE, 'tube')})" in proc.stderr
+    )
 
 
 def test_error_found_while_running_exits_2(tmp_path):
     path = tmp_path / "nmp.toml"
-    path.write_text(open(os.path.join(CONFIGS, "example2.toml")).read()
-                    .replace("num = [1.0, 3.0]", "num = [1.0, -3.0]"))
+    path.write_text(
+        open(os.path.join(CONFIGS, "example2.toml"))
+        .read()
+        .replace("num = [1.0, 3.0]", "num = [1.0, -3.0]")
+    )
     proc = cli("run", path, "--no-plot", "--outdir", tmp_path)
     assert proc.returncode == 2
     # the progress line, then the error in one line

@@ -61,6 +61,7 @@ def error_of(text):
 
 # --- what a config means ------------------------------------------------------------------------
 
+
 def test_example1_file_is_the_paper_example():
     cfg = load_config(os.path.join(CONFIGS, "example1.toml"))
     assert cfg.kind == "state" and cfg.tube == (-1.0, 1.0) and cfg.dt == 1e-3
@@ -88,8 +89,7 @@ def _direct(**kw):
     ref = tmrac.ReferenceModel([[-5.0]], [2.0])
     args = dict(dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, Q=5.0)
     ctrl = tmrac.StateFeedbackTMRAC(ref, **dict(args, **kw))
-    return tmrac.simulate(tmrac.LinearPlant([[1.0]], [0.5], x0=[0.2]), ctrl, r=3.0,
-                          t_final=2.0)
+    return tmrac.simulate(tmrac.LinearPlant([[1.0]], [0.5], x0=[0.2]), ctrl, r=3.0, t_final=2.0)
 
 
 def test_config_run_equals_direct_simulate():
@@ -112,9 +112,11 @@ def test_classical_when_tube_omitted_or_false():
 
 def test_scalar_and_matrix_gains_and_scalar_plant_shorthand_agree():
     scalars = parse_config(BASE.replace("A = [[1.0]]", "A = 1.0").replace("b = [0.5]", "b = 0.5"))
-    matrices = parse_config(BASE.replace("gamma_i = 9.0", "gamma_i = [[9.0, 0.0], [0.0, 9.0]]")
-                            .replace("gamma_p = 0.6", "gamma_p = [[0.6, 0.0], [0.0, 0.6]]")
-                            .replace("Q = 5.0", "Q = [[5.0]]"))
+    matrices = parse_config(
+        BASE.replace("gamma_i = 9.0", "gamma_i = [[9.0, 0.0], [0.0, 9.0]]")
+        .replace("gamma_p = 0.6", "gamma_p = [[0.6, 0.0], [0.0, 0.6]]")
+        .replace("Q = 5.0", "Q = [[5.0]]")
+    )
     close(scalars.plant.A, [[1.0]])
     close(scalars.simulate().u, matrices.simulate().u)
     # and a gain that is not a multiple of I is used as given
@@ -125,16 +127,22 @@ def test_scalar_and_matrix_gains_and_scalar_plant_shorthand_agree():
 
 
 def test_second_order_state_feedback_with_multiline_matrices():
-    text = BASE.replace("A = [[1.0]]\nb = [0.5]\nx0 = [0.2]",
-                        "A = [[0.0, 1.0],\n     [2.0, -1.0]]\nb = [0.0, 1.0]") \
-               .replace("A = [[-5.0]]\nb = [2.0]", "A = [[0.0, 1.0],\n     [-6.0, -5.0]]\nb = [0.0, 3.0]") \
-               .replace("Q = 5.0", "Q = [[2.0, 0.0],\n     [0.0, 1.0]]")
+    text = (
+        BASE.replace(
+            "A = [[1.0]]\nb = [0.5]\nx0 = [0.2]",
+            "A = [[0.0, 1.0],\n     [2.0, -1.0]]\nb = [0.0, 1.0]",
+        )
+        .replace("A = [[-5.0]]\nb = [2.0]", "A = [[0.0, 1.0],\n     [-6.0, -5.0]]\nb = [0.0, 3.0]")
+        .replace("Q = 5.0", "Q = [[2.0, 0.0],\n     [0.0, 1.0]]")
+    )
     cfg = parse_config(text)
     ref = tmrac.ReferenceModel([[0.0, 1.0], [-6.0, -5.0]], [0.0, 3.0])
-    ctrl = tmrac.StateFeedbackTMRAC(ref, dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6,
-                                    Q=[[2.0, 0.0], [0.0, 1.0]])
-    direct = tmrac.simulate(tmrac.LinearPlant([[0.0, 1.0], [2.0, -1.0]], [0.0, 1.0]), ctrl,
-                            r=3.0, t_final=2.0)
+    ctrl = tmrac.StateFeedbackTMRAC(
+        ref, dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, Q=[[2.0, 0.0], [0.0, 1.0]]
+    )
+    direct = tmrac.simulate(
+        tmrac.LinearPlant([[0.0, 1.0], [2.0, -1.0]], [0.0, 1.0]), ctrl, r=3.0, t_final=2.0
+    )
     close(cfg.simulate().x, direct.x)
     # a line after the multi-line arrays is still found
     err = error_of(text.replace("gamma_p = 0.6", "gamma_pp = 0.6"))
@@ -144,19 +152,32 @@ def test_second_order_state_feedback_with_multiline_matrices():
 def test_output_feedback_state_space_equals_transfer_function():
     tf = load_config(os.path.join(CONFIGS, "example2.toml"))
     A, b, c = tf.plant.A, tf.plant.b, tf.plant.c
-    text = open(os.path.join(CONFIGS, "example2.toml")).read().replace(
-        "num = [1.0, 3.0]\nden = [1.0, 3.0, -10.0]",
-        f"A = {A.tolist()}\nb = {b.tolist()}\nc = {c.tolist()}")
+    text = (
+        open(os.path.join(CONFIGS, "example2.toml"))
+        .read()
+        .replace(
+            "num = [1.0, 3.0]\nden = [1.0, 3.0, -10.0]",
+            f"A = {A.tolist()}\nb = {b.tolist()}\nc = {c.tolist()}",
+        )
+    )
     ss = parse_config(text.replace("t_final = 10.0", "t_final = 2.0"))
     assert ss.params["order"] == 2  # given; also the default (the plant's order)
     no_order = parse_config(text.replace("order = 2", ""))
     assert no_order.params["order"] == 2
     direct = tmrac.simulate(
         tmrac.LinearPlant.from_transfer_function([1.0, 3.0], [1.0, 3.0, -10.0]),
-        tmrac.OutputFeedbackTMRAC(tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0]),
-                                  order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1.0, 1.0),
-                                  gamma_i=5.0, gamma_p=0.5),
-        r=-2.0, t_final=2.0)
+        tmrac.OutputFeedbackTMRAC(
+            tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0]),
+            order=2,
+            lam=[1.0, 2.0],
+            dt=1e-3,
+            tube=(-1.0, 1.0),
+            gamma_i=5.0,
+            gamma_p=0.5,
+        ),
+        r=-2.0,
+        t_final=2.0,
+    )
     res = ss.simulate()
     close(res.y, direct.y)
     close(res.u, direct.u)
@@ -174,17 +195,26 @@ def _run_with(r, d=None):
     return parse_config(text)
 
 
-@pytest.mark.parametrize("spec, expected", [
-    ("2.5", np.full(T.shape, 2.5)),
-    ('{kind = "constant", value = -1.5}', np.full(T.shape, -1.5)),
-    ('{kind = "step", amplitude = 2.0, time = 1.5, offset = 0.5}',
-     np.where(T >= 1.5, 2.5, 0.5)),
-    ('{kind = "step", amplitude = 2.0}', np.full(T.shape, 2.0)),
-    ('{kind = "square", amplitude = 2.0, period = 4.0, offset = 1.0}',
-     np.where(np.mod(T, 4.0) < 2.0, 3.0, -1.0)),
-    ('{kind = "sine", amplitude = 1.5, frequency = 0.25, offset = 0.5, phase = 0.3}',
-     0.5 + 1.5 * np.sin(2 * np.pi * 0.25 * T + 0.3)),
-])
+@pytest.mark.parametrize(
+    "spec, expected",
+    [
+        ("2.5", np.full(T.shape, 2.5)),
+        ('{kind = "constant", value = -1.5}', np.full(T.shape, -1.5)),
+        (
+            '{kind = "step", amplitude = 2.0, time = 1.5, offset = 0.5}',
+            np.where(T >= 1.5, 2.5, 0.5),
+        ),
+        ('{kind = "step", amplitude = 2.0}', np.full(T.shape, 2.0)),
+        (
+            '{kind = "square", amplitude = 2.0, period = 4.0, offset = 1.0}',
+            np.where(np.mod(T, 4.0) < 2.0, 3.0, -1.0),
+        ),
+        (
+            '{kind = "sine", amplitude = 1.5, frequency = 0.25, offset = 0.5, phase = 0.3}',
+            0.5 + 1.5 * np.sin(2 * np.pi * 0.25 * T + 0.3),
+        ),
+    ],
+)
 def test_signal_samples(spec, expected):
     cfg = _run_with(spec)
     close(cfg.r.samples(cfg.time()), expected)
@@ -194,8 +224,10 @@ def test_signal_samples(spec, expected):
 
 def test_square_wave_values_at_chosen_times():
     sq = Signal("square", {"amplitude": 2.0, "period": 4.0, "offset": 0.0})
-    close(sq.samples([0.0, 1.0, 1.999, 2.001, 3.5, 4.001, 6.5]),
-          [2.0, 2.0, 2.0, -2.0, -2.0, 2.0, -2.0])
+    close(
+        sq.samples([0.0, 1.0, 1.999, 2.001, 3.5, 4.001, 6.5]),
+        [2.0, 2.0, 2.0, -2.0, -2.0, 2.0, -2.0],
+    )
 
 
 def test_disturbance_signal_reaches_the_loop():
@@ -213,9 +245,12 @@ def test_only_a_constant_has_a_value():
 
 # --- sweeps -------------------------------------------------------------------------------------
 
+
 def test_sweep_table():
-    cfg = parse_config(BASE + '[sweep]\nparameter = "gamma_i"\nvalues = [1.0, 3, [[9.0, 0.0], '
-                              '[0.0, 9.0]]]\nchunk = 2\n')
+    cfg = parse_config(
+        BASE + '[sweep]\nparameter = "gamma_i"\nvalues = [1.0, 3, [[9.0, 0.0], '
+        "[0.0, 9.0]]]\nchunk = 2\n"
+    )
     assert cfg.sweep.parameter == "gamma_i" and cfg.sweep.chunk == 2
     ctrls = cfg.sweep_controllers()
     assert len(ctrls) == 3
@@ -229,9 +264,11 @@ def test_sweep_table():
 def test_lines_after_a_multiline_array_that_looks_like_a_header():
     # "[[27.0]]" alone on a line reads like an array-of-tables header; it is inside the
     # values array, so chunk is still sweep.chunk on its own line.
-    text = BASE + ('[sweep]\nparameter = "gamma_i"\nvalues = [\n  [[9.0, 0.0], [0.0, 9.0]],\n'
-                   '  [[27.0]]\n]  # 1 x 1: wrong shape, but found after chunk\n'
-                   'signals = ["u"]  # [not a header]\nchunk = 0\n')
+    text = BASE + (
+        '[sweep]\nparameter = "gamma_i"\nvalues = [\n  [[9.0, 0.0], [0.0, 9.0]],\n'
+        "  [[27.0]]\n]  # 1 x 1: wrong shape, but found after chunk\n"
+        'signals = ["u"]  # [not a header]\nchunk = 0\n'
+    )
     err = error_of(text)
     assert (err.key, err.line) == ("sweep.chunk", line_of(text, "chunk"))
 
@@ -243,12 +280,15 @@ def test_sweep_errors_name_the_value():
     assert f"(line {line_of(text, 'values')})" in str(err)
     err = error_of(BASE + '[sweep]\nparameter = "gama_i"\nvalues = [1.0]\n')
     assert "sweep.parameter" in str(err) and "did you mean 'gamma_i'" in str(err)
-    err = error_of(BASE.replace("r = 3.0", "r = 3.0\nrecord_every = 2")
-                   + '[sweep]\nparameter = "eps"\nvalues = [0.5]\n')
+    err = error_of(
+        BASE.replace("r = 3.0", "r = 3.0\nrecord_every = 2")
+        + '[sweep]\nparameter = "eps"\nvalues = [0.5]\n'
+    )
     assert err.key == "run.record_every"
 
 
 # --- errors -------------------------------------------------------------------------------------
+
 
 def test_unknown_key_suggests_and_gives_line():
     text = BASE.replace("gamma_i = 9.0", "gama_i = 9.0")
@@ -265,19 +305,25 @@ def test_unknown_table_and_unknown_signal_key():
     assert str(err) == f"rnu: unknown table (line {line_of(text, '[rnu]')}); did you mean run?"
     text = BASE.replace("r = 3.0", 'r = {kind = "square", amplitude = 1.0, perod = 2.0}')
     err = error_of(text)
-    assert str(err).startswith("run.r.perod: unknown key for kind 'square' "
-                               f"(line {line_of(text, 'r =')}); did you mean period?")
+    assert str(err).startswith(
+        "run.r.perod: unknown key for kind 'square' "
+        f"(line {line_of(text, 'r =')}); did you mean period?"
+    )
 
 
 def test_wrong_shape_passes_tmrac_message_with_key_and_line():
-    text = BASE.replace("gamma_i = 9.0", "gamma_i = [[9.0, 0.0, 0.0], [0.0, 9.0, 0.0], "
-                                         "[0.0, 0.0, 9.0]]")
+    text = BASE.replace(
+        "gamma_i = 9.0", "gamma_i = [[9.0, 0.0, 0.0], [0.0, 9.0, 0.0], [0.0, 0.0, 9.0]]"
+    )
     err = error_of(text)
-    assert str(err) == (f"controller.gamma_i: expected shape (2, 2), got (3, 3) "
-                        f"(line {line_of(text, 'gamma_i')})")
+    assert str(err) == (
+        f"controller.gamma_i: expected shape (2, 2), got (3, 3) (line {line_of(text, 'gamma_i')})"
+    )
     text = BASE.replace("b = [0.5]", "b = [0.5, 1.0]")
     err = error_of(text)
-    assert str(err) == f"plant.b: expected 1 entries, got 2 (line {line_of(text, 'b = [0.5, 1.0]')})"
+    assert (
+        str(err) == f"plant.b: expected 1 entries, got 2 (line {line_of(text, 'b = [0.5, 1.0]')})"
+    )
 
 
 def test_tmrac_parameter_names_map_back_to_keys():
@@ -291,8 +337,10 @@ def test_tmrac_parameter_names_map_back_to_keys():
 
 def test_missing_fields_and_tables():
     err = error_of(BASE.replace("gamma_i = 9.0\n", ""))
-    assert str(err) == ("controller.gamma_i: missing required field (in table [controller] at "
-                        f"line {line_of(BASE, '[controller]')})")
+    assert str(err) == (
+        "controller.gamma_i: missing required field (in table [controller] at "
+        f"line {line_of(BASE, '[controller]')})"
+    )
     err = error_of(BASE.replace("t_final = 2.0\n", ""))
     assert err.key == "run.t_final"
     err = error_of(BASE.split("[run]")[0])
@@ -304,7 +352,9 @@ def test_missing_fields_and_tables():
 def test_wrong_types():
     text = BASE.replace("dt = 1e-3", 'dt = "1e-3"')
     err = error_of(text)
-    assert str(err) == f"controller.dt: expected a number, got a string (line {line_of(text, 'dt')})"
+    assert (
+        str(err) == f"controller.dt: expected a number, got a string (line {line_of(text, 'dt')})"
+    )
     err = error_of(BASE.replace("gamma_i = 9.0", "gamma_i = true"))
     assert err.key == "controller.gamma_i" and "got True" in str(err)
     err = error_of(BASE.replace("tube = [-1.0, 1.0]", "tube = true"))
@@ -325,7 +375,10 @@ def test_unparsable_toml_gives_the_line():
 def test_kind_specific_keys():
     text = BASE.replace('kind = "state"', 'kind = "output"')
     err = error_of(text)
-    assert str(err) == f"controller.Q: only for kind = 'state', this is 'output' (line {line_of(text, 'Q')})"
+    assert (
+        str(err)
+        == f"controller.Q: only for kind = 'state', this is 'output' (line {line_of(text, 'Q')})"
+    )
     text = BASE.replace("Q = 5.0", "lam = [1.0, 2.0]")
     assert error_of(text).key == "controller.lam"
     ex2 = open(os.path.join(CONFIGS, "example2.toml")).read()
@@ -333,8 +386,12 @@ def test_kind_specific_keys():
     assert err.key == "controller.lam" and "missing required field" in str(err)
     err = error_of(ex2.replace("order = 2", "order = 3"))
     assert err.key == "controller.order" and err.line == line_of(ex2, "order")
-    err = error_of(ex2.replace("num = [1.0, 3.0]\nden = [1.0, 3.0, -10.0]",
-                               "A = [[0.0, 1.0], [10.0, -3.0]]\nb = [0.0, 1.0]"))
+    err = error_of(
+        ex2.replace(
+            "num = [1.0, 3.0]\nden = [1.0, 3.0, -10.0]",
+            "A = [[0.0, 1.0], [10.0, -3.0]]\nb = [0.0, 1.0]",
+        )
+    )
     assert err.key == "plant.c" and "output feedback" in str(err)
 
 
@@ -351,15 +408,26 @@ def test_load_config_missing_file(tmp_path):
 
 
 def test_robust_keys_reach_the_controller():
-    text = BASE.replace("Q = 5.0\n", "Q = 5.0\nsigma = 0.1\ndead_zone = 0.01\nu_max = 3.5\n"
-                        "hedge = false\nparametrization = 2\n")
+    text = BASE.replace(
+        "Q = 5.0\n",
+        "Q = 5.0\nsigma = 0.1\ndead_zone = 0.01\nu_max = 3.5\nhedge = false\nparametrization = 2\n",
+    )
     res = parse_config(text).simulate()
     ref = tmrac.ReferenceModel([[-5.0]], [2.0])
-    ctrl = tmrac.StateFeedbackTMRAC(ref, dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6,
-                                    Q=5.0, sigma=0.1, dead_zone=0.01, u_max=3.5, hedge=False,
-                                    parametrization=2)
-    direct = tmrac.simulate(tmrac.LinearPlant([[1.0]], [0.5], x0=[0.2]), ctrl, r=3.0,
-                            t_final=2.0)
+    ctrl = tmrac.StateFeedbackTMRAC(
+        ref,
+        dt=1e-3,
+        tube=(-1.0, 1.0),
+        gamma_i=9.0,
+        gamma_p=0.6,
+        Q=5.0,
+        sigma=0.1,
+        dead_zone=0.01,
+        u_max=3.5,
+        hedge=False,
+        parametrization=2,
+    )
+    direct = tmrac.simulate(tmrac.LinearPlant([[1.0]], [0.5], x0=[0.2]), ctrl, r=3.0, t_final=2.0)
     close(res.u, direct.u)
     assert np.max(np.abs(res.u)) == pytest.approx(3.5)  # the limit was active
     err = error_of(text.replace("hedge = false", "hedge = 1"))

@@ -12,8 +12,21 @@ from scipy.integrate import solve_ivp
 import tmrac
 
 # Example 1 (SPEC §6)
-EX1 = dict(a=1.0, b=0.5, ar=-5.0, br=2.0, Q=5.0, Gi=9.0, Gp=0.6, gc=1.0, eps=0.5,
-           lo=-1.0, hi=1.0, r=3.0, s=1)
+EX1 = dict(
+    a=1.0,
+    b=0.5,
+    ar=-5.0,
+    br=2.0,
+    Q=5.0,
+    Gi=9.0,
+    Gp=0.6,
+    gc=1.0,
+    eps=0.5,
+    lo=-1.0,
+    hi=1.0,
+    r=3.0,
+    s=1,
+)
 T = 3.0
 DTS = (1e-2, 1e-3, 1e-4)
 
@@ -43,8 +56,12 @@ class Loop:
         p = self.p
         S, eta, th, uc, u = self.signals(z)
         dthc = 0.0 if sliding else -p["s"] * p["gc"] * S * uc
-        return np.r_[p["a"] * z[0] + p["b"] * u, p["ar"] * z[1] + p["br"] * (p["r"] + uc),
-                     -p["s"] * p["Gi"] * eta, dthc]
+        return np.r_[
+            p["a"] * z[0] + p["b"] * u,
+            p["ar"] * z[1] + p["br"] * (p["r"] + uc),
+            -p["s"] * p["Gi"] * eta,
+            dthc,
+        ]
 
     def solve(self, t_end, method, max_step=1e-3):
         p = self.p
@@ -53,18 +70,29 @@ class Loop:
 
         def hit(t, z, sliding):  # s(1+theta_c) - eps reaches 0 from above
             return s * (1.0 + z[4]) - eps
+
         hit.terminal, hit.direction = True, -1
 
         def leave(t, z, sliding):  # raw rate turns inward
             return s * self.raw_thc_rate(z)
+
         leave.terminal, leave.direction = True, 1
 
         t0, z0, sliding = 0.0, np.zeros(5), False
         segments, n_slides = [], 0
         while t0 < t_end:
-            sol = solve_ivp(self.rhs, (t0, t_end), z0, method=method, rtol=1e-10, atol=1e-12,
-                            max_step=max_step, dense_output=True, args=(sliding,),
-                            events=[leave] if sliding else [hit])
+            sol = solve_ivp(
+                self.rhs,
+                (t0, t_end),
+                z0,
+                method=method,
+                rtol=1e-10,
+                atol=1e-12,
+                max_step=max_step,
+                dense_output=True,
+                args=(sliding,),
+                events=[leave] if sliding else [hit],
+            )
             assert sol.status >= 0, sol.message
             segments.append((t0, sol.t[-1], sol.sol))
             t0, z0 = sol.t[-1], sol.y[:, -1].copy()
@@ -89,11 +117,17 @@ class Loop:
 
 def discrete_run(p, dt):
     ctrl = tmrac.StateFeedbackTMRAC(
-        tmrac.ReferenceModel(A=[[p["ar"]]], b=[p["br"]]), dt=dt, tube=(p["lo"], p["hi"]),
-        gamma_i=p["Gi"], gamma_p=p["Gp"], gamma_c=p["gc"], eps=p["eps"], Q=[[p["Q"]]],
-        sign=p["s"])
-    return tmrac.simulate(tmrac.LinearPlant(A=[[p["a"]]], b=[p["b"]]), ctrl, r=p["r"],
-                          t_final=T)
+        tmrac.ReferenceModel(A=[[p["ar"]]], b=[p["br"]]),
+        dt=dt,
+        tube=(p["lo"], p["hi"]),
+        gamma_i=p["Gi"],
+        gamma_p=p["Gp"],
+        gamma_c=p["gc"],
+        eps=p["eps"],
+        Q=[[p["Q"]]],
+        sign=p["s"],
+    )
+    return tmrac.simulate(tmrac.LinearPlant(A=[[p["a"]]], b=[p["b"]]), ctrl, r=p["r"], t_final=T)
 
 
 # The second case drives theta_c onto the projection boundary (Example 1 with gamma_c = 20).
@@ -116,11 +150,13 @@ def errors(request):
         sig = [loop.signals(Z[:, k]) for k in range(Z.shape[1])]
         u = np.array([q[4] for q in sig])
         th = np.array([q[2] for q in sig])
-        errs[dt] = dict(x=np.max(np.abs(res.x[:, 0] - Z[0])),
-                        xr=np.max(np.abs(res.xr[:, 0] - Z[1])),
-                        u=np.max(np.abs(res.u - u)),
-                        theta=np.max(np.abs(res.theta - th)),
-                        theta_c=np.max(np.abs(res.theta_c - Z[4])))
+        errs[dt] = dict(
+            x=np.max(np.abs(res.x[:, 0] - Z[0])),
+            xr=np.max(np.abs(res.xr[:, 0] - Z[1])),
+            u=np.max(np.abs(res.u - u)),
+            theta=np.max(np.abs(res.theta - th)),
+            theta_c=np.max(np.abs(res.theta_c - Z[4])),
+        )
     return request.param, loop, errs
 
 

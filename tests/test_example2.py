@@ -16,7 +16,7 @@ def test_tracking_error_small_and_decreasing(run):
     e = np.abs(run.tube.e)
     assert e[-1] < 1e-4
     # The envelope decreases: the max over each later second is below the one before.
-    per_second = [e[k:k + 1000].max() for k in range(2000, 10000, 1000)]
+    per_second = [e[k : k + 1000].max() for k in range(2000, 10000, 1000)]
     assert all(b < a for a, b in zip(per_second, per_second[1:]))
 
 

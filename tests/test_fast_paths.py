@@ -12,8 +12,7 @@ import pytest
 import tmrac
 from tmrac import _core
 
-ALL_SF = ("x", "xr", "e", "xr_lower", "xr_upper", "omega", "theta", "u", "ua", "uc", "S",
-          "theta_c")
+ALL_SF = ("x", "xr", "e", "xr_lower", "xr_upper", "omega", "theta", "u", "ua", "uc", "S", "theta_c")
 
 
 def problem(n, **kw):
@@ -21,8 +20,7 @@ def problem(n, **kw):
     Ar = -5.0 * np.eye(n) + np.diag(np.ones(n - 1), 1)
     br = 2.0 * np.ones(n)
     A = Ar + np.outer(br, np.full(n, 3.0 / n))
-    args = dict(dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, gamma_c=1.0, eps=0.5,
-                Q=5.0)
+    args = dict(dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, gamma_c=1.0, eps=0.5, Q=5.0)
     args.update(kw)
     ctrl = tmrac.StateFeedbackTMRAC(tmrac.ReferenceModel(Ar, br), **args)
     return ctrl, tmrac.LinearPlant(A, br / 4.0, x0=np.linspace(0.1, 0.3, n))
@@ -45,14 +43,18 @@ def test_step_from_python_equals_simulate_bit_for_bit(n):
     assert ctrl.order == n
 
 
-@pytest.mark.parametrize("convert", [
-    lambda x: x.astype(np.float32).astype(np.float64),  # float64 reference for float32 below
-    lambda x: x.tolist(),
-    lambda x: tuple(x),
-    lambda x: np.repeat(x, 2)[::2],              # non-contiguous view
-    lambda x: x.astype(">f8"),                    # byte-swapped
-    lambda x: np.asfortranarray(x),
-], ids=["float64", "list", "tuple", "strided", "big-endian", "fortran"])
+@pytest.mark.parametrize(
+    "convert",
+    [
+        lambda x: x.astype(np.float32).astype(np.float64),  # float64 reference for float32 below
+        lambda x: x.tolist(),
+        lambda x: tuple(x),
+        lambda x: np.repeat(x, 2)[::2],  # non-contiguous view
+        lambda x: x.astype(">f8"),  # byte-swapped
+        lambda x: np.asfortranarray(x),
+    ],
+    ids=["float64", "list", "tuple", "strided", "big-endian", "fortran"],
+)
 def test_step_accepts_any_float_vector_and_agrees_with_float64(convert):
     ctrl_a, _ = problem(3)
     ctrl_b, _ = problem(3)
@@ -70,12 +72,15 @@ def test_step_converts_float32_and_ints_like_numpy():
     assert ctrl_a.step(np.array([1, 2]), 1.0) == ctrl_b.step(np.array([1.0, 2.0]), 1.0)
 
 
-@pytest.mark.parametrize("x, shape", [(np.zeros(2), "(2,)"), (np.zeros((1, 1)), "(1, 1)"),
-                                      (np.float64(0.5), "()"), ([], "(0,)")])
+@pytest.mark.parametrize(
+    "x, shape",
+    [(np.zeros(2), "(2,)"), (np.zeros((1, 1)), "(1, 1)"), (np.float64(0.5), "()"), ([], "(0,)")],
+)
 def test_step_wrong_shape_names_x(x, shape):
     ctrl, _ = problem(1)
-    with pytest.raises(tmrac.InvalidParameterError,
-                       match=rf"x: expected shape \(1,\), got {re.escape(shape)}"):
+    with pytest.raises(
+        tmrac.InvalidParameterError, match=rf"x: expected shape \(1,\), got {re.escape(shape)}"
+    ):
         ctrl.step(x, 1.0)
     assert ctrl.u == 0.0 and np.all(ctrl.theta_i_state == 0.0)
 
@@ -87,10 +92,14 @@ def test_step_non_numeric_x_raises_and_changes_nothing():
     assert ctrl.u == 0.0 and np.all(ctrl.theta_i_state == 0.0)
 
 
-def core_record(ctrl, plant, r, lo, hi, every, d=np.zeros(0)):
+_NO_DISTURBANCE = np.zeros(0)
+
+
+def core_record(ctrl, plant, r, lo, hi, every, d=_NO_DISTURBANCE):
     """Every signal as the C++ loop records it, asked of _core directly."""
-    return _core.simulate_state_feedback(ctrl, plant.A, plant.b, plant.x0, r, lo, hi,
-                                         d, every, np.inf, list(ALL_SF), None)
+    return _core.simulate_state_feedback(
+        ctrl, plant.A, plant.b, plant.x0, r, lo, hi, d, every, np.inf, list(ALL_SF), None
+    )
 
 
 CASES = {
@@ -113,15 +122,24 @@ def test_derived_signals_equal_what_the_loop_records(case):
     t = np.arange(steps) * 1e-3
     if case["band"] == "moving":
         lo, hi = -1.0 - 0.5 * np.sin(t), 1.0 + 0.5 * np.cos(3 * t)
-        res = tmrac.simulate(plant, ctrl, r=r, t_final=steps * 1e-3, tube=(lo, hi),
-                             record_every=case["every"])
+        res = tmrac.simulate(
+            plant, ctrl, r=r, t_final=steps * 1e-3, tube=(lo, hi), record_every=case["every"]
+        )
         core = core_record(ctrl, plant, r, lo, hi, case["every"])
     else:
         d = case.get("d", 0.0)
-        res = tmrac.simulate(plant, ctrl, r=r, t_final=steps * 1e-3, record_every=case["every"],
-                             d=d)
-        core = core_record(ctrl, plant, r, np.zeros(0), np.zeros(0), case["every"],
-                           np.full(steps, d) if d else np.zeros(0))
+        res = tmrac.simulate(
+            plant, ctrl, r=r, t_final=steps * 1e-3, record_every=case["every"], d=d
+        )
+        core = core_record(
+            ctrl,
+            plant,
+            r,
+            np.zeros(0),
+            np.zeros(0),
+            case["every"],
+            np.full(steps, d) if d else np.zeros(0),
+        )
     for name in ALL_SF:
         np.testing.assert_array_equal(getattr(res, name), core[name], err_msg=name)
     if "u_max" in case["kw"]:  # hedging moves xr off the edges: they are not xr
@@ -150,8 +168,9 @@ def test_result_holds_exactly_its_fields(output):
     # simulate builds results without the dataclass __init__: every field, nothing else.
     if output:
         ref = tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0])
-        ctrl = tmrac.OutputFeedbackTMRAC(ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1.0, 1.0),
-                                         gamma_i=5.0, gamma_p=0.5)
+        ctrl = tmrac.OutputFeedbackTMRAC(
+            ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1.0, 1.0), gamma_i=5.0, gamma_p=0.5
+        )
         plant = tmrac.LinearPlant.from_transfer_function([1.0, 3.0], [1.0, 3.0, -10.0])
     else:
         ctrl, plant = problem(2)
@@ -226,8 +245,9 @@ def test_a_result_is_a_fixed_record_of_its_run():
     r = square_wave(800)
     lo, hi = np.full(800, -1.0), np.full(800, 0.5)
     res = tmrac.simulate(plant, ctrl, r=r, t_final=0.8, tube=(lo, hi))
-    ref = tmrac.simulate(plant, ctrl, r=square_wave(800), t_final=0.8,
-                         tube=(np.full(800, -1.0), np.full(800, 0.5)))
+    ref = tmrac.simulate(
+        plant, ctrl, r=square_wave(800), t_final=0.8, tube=(np.full(800, -1.0), np.full(800, 0.5))
+    )
     r[:] = 0.0  # the caller's arrays change after the run ...
     lo[:] = -3.0
     for name in ("x", "u", "theta"):  # ... and its record cannot be written

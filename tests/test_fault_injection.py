@@ -10,10 +10,10 @@ import re
 
 import numpy as np
 import pytest
+from scipy_reference import zoh
 
 import tmrac
 from tmrac import BadSampleError, InvalidParameterError, SimulationError, StepStatus
-from scipy_reference import zoh
 
 DT = 1e-3
 NAN, INF = math.nan, math.inf
@@ -22,10 +22,20 @@ NAN, INF = math.nan, math.inf
 # Example 1 (SPEC §6) and a matched 2nd-order plant (A = A_r - b θx*ᵀ, b = b_r/θr*, θr* = -2).
 AR2, BR2 = np.array([[0.0, 1.0], [-4.0, -3.0]]), np.array([0.0, 2.0])
 SF_PROBLEMS = {
-    "example1": dict(Ar=[[-5.0]], br=[2.0], A=np.array([[1.0]]), b=np.array([0.5]),
-                     kw=dict(gamma_i=9.0, gamma_p=0.6, Q=5.0, sign=1)),
-    "order2_negative": dict(Ar=AR2, br=BR2, A=AR2 - np.outer(BR2 / -2.0, [1.5, -0.5]),
-                            b=BR2 / -2.0, kw=dict(gamma_i=20.0, gamma_p=1.0, Q=np.eye(2), sign=-1)),
+    "example1": dict(
+        Ar=[[-5.0]],
+        br=[2.0],
+        A=np.array([[1.0]]),
+        b=np.array([0.5]),
+        kw=dict(gamma_i=9.0, gamma_p=0.6, Q=5.0, sign=1),
+    ),
+    "order2_negative": dict(
+        Ar=AR2,
+        br=BR2,
+        A=AR2 - np.outer(BR2 / -2.0, [1.5, -0.5]),
+        b=BR2 / -2.0,
+        kw=dict(gamma_i=20.0, gamma_p=1.0, Q=np.eye(2), sign=-1),
+    ),
 }
 
 
@@ -62,8 +72,14 @@ def assert_same_state(a, b):
 def corrupt(kind, k, x, r):
     """The bad sample of kind `kind` at step k (x a vector or, for output feedback, y)."""
     x = np.array(x, dtype=float)
-    pick = {"x_nan": (NAN, None), "x_inf": (INF, None), "x_neginf": (-INF, None),
-            "r_nan": (None, NAN), "r_inf": (None, -INF), "both": (NAN, INF)}
+    pick = {
+        "x_nan": (NAN, None),
+        "x_inf": (INF, None),
+        "x_neginf": (-INF, None),
+        "r_nan": (None, NAN),
+        "r_inf": (None, -INF),
+        "both": (NAN, INF),
+    }
     if kind == "mixed":  # a different fault at every step of the burst
         kind = list(pick)[k % len(pick)]
     bad_x, bad_r = pick[kind]
@@ -131,8 +147,9 @@ def test_output_feedback_burst_leaves_state_untouched(kind):
     steps = 15_000
     bursts = set(range(2000, 2150)) | {3000, 3001, 5000} | set(range(8000, 8030))
     r = np.where(np.arange(steps) < 2075, -2.0, 1.0)
-    errs = run_with_bursts(ctrl, twin, Phi, Gam, lambda x: float(plant.c @ x), r, steps,
-                           bursts, kind)
+    errs = run_with_bursts(
+        ctrl, twin, Phi, Gam, lambda x: float(plant.c @ x), r, steps, bursts, kind
+    )
     peak_after = np.nanmax(errs[2150:3000])
     assert peak_after > 0.03
     assert errs[-1] < 1e-2 * peak_after
@@ -142,8 +159,10 @@ def test_output_feedback_burst_leaves_state_untouched(kind):
 def test_bad_first_sample_returns_zero_and_keeps_initial_state(family):
     if family == "state":
         make = lambda: make_sf("example1", theta0=[0.3, -0.2], theta_c0=0.2, xr0=[0.5])
-        good, bad = np.zeros(1), [(np.array([NAN]), 1.0), (np.array([-INF]), 1.0),
-                                  (np.zeros(1), NAN)]
+        good, bad = (
+            np.zeros(1),
+            [(np.array([NAN]), 1.0), (np.array([-INF]), 1.0), (np.zeros(1), NAN)],
+        )
     else:
         make = lambda: make_of(theta0=[0.1, 0.2, 0.3, 0.4], xr0=[0.7])
         good, bad = 0.0, [(NAN, 1.0), (INF, 1.0), (0.0, -INF)]
@@ -188,8 +207,19 @@ def test_strict_mode_raises_and_leaves_state_untouched(family, kind):
         x = Phi @ x + Gam * u
 
 
-BAD_BANDS = [(2.0, 1.0), (NAN, 1.0), (0.0, NAN), (-INF, 0.0), (0.0, INF), (INF, INF),
-             (1.0,), (1.0, 2.0, 3.0), "ab", 5.0, ("low", 1.0)]
+BAD_BANDS = [
+    (2.0, 1.0),
+    (NAN, 1.0),
+    (0.0, NAN),
+    (-INF, 0.0),
+    (0.0, INF),
+    (INF, INF),
+    (1.0,),
+    (1.0, 2.0, 3.0),
+    "ab",
+    5.0,
+    ("low", 1.0),
+]
 
 
 @pytest.mark.parametrize("family", ["state", "output"])
@@ -197,7 +227,7 @@ def test_bad_band_is_refused_without_changing_anything(family):
     make = (lambda: make_sf("example1")) if family == "state" else make_of
     ctrl, twin = make(), make()
     sample = np.array([0.3]) if family == "state" else 0.3
-    for k in range(200):  # adapt a little first
+    for _k in range(200):  # adapt a little first
         assert ctrl.step(sample, 2.0) == twin.step(sample, 2.0)
     ctrl.tube = twin.tube = (-0.5, 0.25)  # a valid move is taken
     assert ctrl.tube == (-0.5, 0.25)
@@ -264,7 +294,8 @@ def test_simulate_reports_the_step_where_a_wrong_sign_loop_diverges(tube):
     # With a limit the run stops earlier, at the first step past the limit.
     for max_abs in (1e3, 1e10):
         K_lim, msg = failing_step(
-            lambda: tmrac.simulate(plant, ctrl, r=3.0, t_final=100.0, max_abs=max_abs))
+            lambda: tmrac.simulate(plant, ctrl, r=3.0, t_final=100.0, max_abs=max_abs)
+        )
         assert "max_abs" in msg and K_lim < K
         assert K_lim == first_exceeding(res, max_abs)
 
@@ -296,6 +327,9 @@ def test_failed_simulate_keeps_the_band():
     ctrl = make_sf("example1", sign=-1)
     ctrl.tube = (-0.3, 0.7)
     n = 100_000
-    failing_step(lambda: tmrac.simulate(plant, ctrl, r=3.0, t_final=n * DT,
-                                        tube=(np.full(n, -2.0), np.full(n, 2.0))))
+    failing_step(
+        lambda: tmrac.simulate(
+            plant, ctrl, r=3.0, t_final=n * DT, tube=(np.full(n, -2.0), np.full(n, 2.0))
+        )
+    )
     assert ctrl.tube == (-0.3, 0.7)

@@ -95,16 +95,18 @@ def test_example1_fig4_title(tplot, tmp_path, monkeypatch):
 def _sf(**kw):
     ref = tmrac.ReferenceModel(A=[[-5.0]], b=[2.0])
     plant = tmrac.LinearPlant(A=[[1.0]], b=[0.5], x0=[0.0])
-    ctrl = tmrac.StateFeedbackTMRAC(ref, dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0,
-                                    gamma_p=0.6, Q=5.0, **kw)
+    ctrl = tmrac.StateFeedbackTMRAC(
+        ref, dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, Q=5.0, **kw
+    )
     return plant, ctrl
 
 
 def _of():
     ref = tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0])
     plant = tmrac.LinearPlant.from_transfer_function([1.0, 3.0], [1.0, 3.0, -10.0])
-    ctrl = tmrac.OutputFeedbackTMRAC(ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1, 1),
-                                     gamma_i=5.0, gamma_p=0.5)
+    ctrl = tmrac.OutputFeedbackTMRAC(
+        ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1, 1), gamma_i=5.0, gamma_p=0.5
+    )
     return plant, ctrl
 
 
@@ -114,17 +116,23 @@ def test_summary_of_a_partial_record(kind):
     r = 3.0 if kind == "sf" else -2.0
     full = tmrac.simulate(plant, ctrl, r, 1.5).summary()
     only_u = tmrac.simulate(plant, ctrl, r, 1.5, signals=["u"]).summary()
-    assert only_u == {"peak_abs_u": full["peak_abs_u"], "effort_1s": full["effort_1s"],
-                      "effort_total": full["effort_total"],
-                      "missing": {"final_abs_e": "e"}}
+    assert only_u == {
+        "peak_abs_u": full["peak_abs_u"],
+        "effort_1s": full["effort_1s"],
+        "effort_total": full["effort_total"],
+        "missing": {"final_abs_e": "e"},
+    }
     only_e = tmrac.simulate(plant, ctrl, r, 1.5, signals=["e"]).summary()
-    assert only_e == {"final_abs_e": full["final_abs_e"],
-                      "missing": {"peak_abs_u": "u", "effort_1s": "u", "effort_total": "u"}}
+    assert only_e == {
+        "final_abs_e": full["final_abs_e"],
+        "missing": {"peak_abs_u": "u", "effort_1s": "u", "effort_total": "u"},
+    }
     assert "missing" not in full
     if kind == "sf":  # e = x - xr, bit for bit
         assert tmrac.simulate(plant, ctrl, r, 1.5, signals=["x", "xr"]).summary() == {
             "final_abs_e": full["final_abs_e"],
-            "missing": {"peak_abs_u": "u", "effort_1s": "u", "effort_total": "u"}}
+            "missing": {"peak_abs_u": "u", "effort_1s": "u", "effort_total": "u"},
+        }
     with pytest.raises(tmrac.InvalidParameterError, match="signals: effort needs 'u'"):
         tmrac.simulate(plant, ctrl, r, 1.5, signals=["theta"]).effort()
 
@@ -158,8 +166,10 @@ def test_memory_limit_counts_records_and_inputs(monkeypatch):
     monkeypatch.setattr(simulation, "MEMORY_LIMIT", need)
     tmrac.simulate(plant, ctrl, 3.0, 100.0)
     monkeypatch.setattr(simulation, "MEMORY_LIMIT", need - 1)
-    with pytest.raises(tmrac.InvalidParameterError, match=f"t_final: 100000 steps need {need} "
-                                                          "bytes.*record less: record_every"):
+    with pytest.raises(
+        tmrac.InvalidParameterError,
+        match=f"t_final: 100000 steps need {need} bytes.*record less: record_every",
+    ):
         tmrac.simulate(plant, ctrl, 3.0, 100.0)
     # Recording less fits.
     res = tmrac.simulate(plant, ctrl, 3.0, 100.0, record_every=10, signals=["u"])
@@ -175,8 +185,9 @@ def test_memory_limit_counts_records_and_inputs(monkeypatch):
     monkeypatch.delenv("TMRAC_MEMORY_LIMIT")
     import os as _os
 
-    assert simulation.memory_limit() == 0.5 * _os.sysconf("SC_PAGE_SIZE") * \
-        _os.sysconf("SC_PHYS_PAGES")
+    assert simulation.memory_limit() == 0.5 * _os.sysconf("SC_PAGE_SIZE") * _os.sysconf(
+        "SC_PHYS_PAGES"
+    )
 
 
 def test_simulate_many_too_large_is_refused():
@@ -208,12 +219,15 @@ def test_a_vectorisable_callable_is_called_on_the_grid():
     np.testing.assert_array_equal(res.r, ref.r)
 
 
-@pytest.mark.parametrize("make", [
-    lambda: (lambda t: 1.0 if t < 0.7 else -1.0),            # fails on an array
-    lambda: (lambda t: 3.0),                                 # a scalar for an array
-    lambda: (lambda t: np.zeros_like(t) if np.ndim(t) else np.sin(t)),  # lies on arrays
-    lambda: (lambda t: [np.sin(t)]),                         # a list
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: lambda t: 1.0 if t < 0.7 else -1.0,  # fails on an array
+        lambda: lambda t: 3.0,  # a scalar for an array
+        lambda: lambda t: np.zeros_like(t) if np.ndim(t) else np.sin(t),  # lies on arrays
+        lambda: lambda t: [np.sin(t)],  # a list
+    ],
+)
 def test_other_callables_are_called_per_sample(make):
     plant, ctrl = _sf()
     fn = make()
@@ -252,8 +266,15 @@ def _cli(*args, cwd=None, **kw):
     import sys
 
     env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run([sys.executable, "-m", "tmrac.cli", *map(str, args)], cwd=cwd,
-                          env=env, capture_output=True, text=True, timeout=120, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "tmrac.cli", *map(str, args)],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        **kw,
+    )
 
 
 CONFIG = """
@@ -290,24 +311,30 @@ def test_cli_run_too_large_is_one_line(tmp_path, command, t_final):
 
 def test_cli_sweep_too_large_is_one_line(tmp_path):
     path = tmp_path / "big.toml"
-    path.write_text(CONFIG.format(t_final="1e9", r=3.0) +
-                    '[sweep]\nparameter = "gamma_i"\nvalues = [1.0, 2.0]\n')
+    path.write_text(
+        CONFIG.format(t_final="1e9", r=3.0)
+        + '[sweep]\nparameter = "gamma_i"\nvalues = [1.0, 2.0]\n'
+    )
     proc = _cli("run", path, "--no-plot", "--outdir", tmp_path / "out", "-q")
     assert proc.returncode == 2
     assert len(proc.stderr.splitlines()) == 1 and "run.t_final" in proc.stderr, proc.stderr
 
 
-@pytest.mark.parametrize("r", [
-    '{kind = "sine", amplitude = 1e308, frequency = 1e308}',  # inf * 0, sin(inf)
-    '{kind = "square", amplitude = 1e308, offset = 1e308, period = 1.0}',  # overflow
-])
+@pytest.mark.parametrize(
+    "r",
+    [
+        '{kind = "sine", amplitude = 1e308, frequency = 1e308}',  # inf * 0, sin(inf)
+        '{kind = "square", amplitude = 1e308, offset = 1e308, period = 1.0}',  # overflow
+    ],
+)
 def test_cli_numpy_warnings_do_not_leak(tmp_path, r):
     path = tmp_path / "c.toml"
     path.write_text(CONFIG.format(t_final=1.0, r=r))
     proc = _cli("run", path, "--no-plot", "--outdir", tmp_path / "out", "-q")
     assert proc.returncode == 2
-    assert proc.stderr.splitlines() == [f"tmrac: error: {path}: run.r: non-finite value at "
-                                        "step 0 (line 17)"], proc.stderr
+    assert proc.stderr.splitlines() == [
+        f"tmrac: error: {path}: run.r: non-finite value at step 0 (line 17)"
+    ], proc.stderr
 
 
 def test_cli_ctrl_c_exits_130_with_one_line(tmp_path):
@@ -320,13 +347,28 @@ def test_cli_ctrl_c_exits_130_with_one_line(tmp_path):
     # between two batches, within milliseconds. The whole sweep would take minutes.
     values = ", ".join(f"{1.0 + i / 1000:.3f}" for i in range(20000))
     path = tmp_path / "long.toml"
-    path.write_text(CONFIG.format(t_final=20.0, r=3.0) +
-                    f'[sweep]\nparameter = "gamma_i"\nvalues = [{values}]\nchunk = 1\n'
-                    "signals = []\n")
+    path.write_text(
+        CONFIG.format(t_final=20.0, r=3.0)
+        + f'[sweep]\nparameter = "gamma_i"\nvalues = [{values}]\nchunk = 1\n'
+        "signals = []\n"
+    )
     env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.Popen([sys.executable, "-m", "tmrac.cli", "run", str(path), "--no-plot",
-                             "--outdir", str(tmp_path / "out")], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "tmrac.cli",
+            "run",
+            str(path),
+            "--no-plot",
+            "--outdir",
+            str(tmp_path / "out"),
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         lines = []
         deadline = time.monotonic() + 60

@@ -32,14 +32,16 @@ def test_lyapunov_matches_scipy(n):
 def test_controller_P_is_the_lyapunov_solution():
     rng = np.random.default_rng(7)
     A, Q = random_hurwitz(rng, 3), random_spd(rng, 3)
-    ctrl = tmrac.StateFeedbackTMRAC(tmrac.ReferenceModel(A, [0.0, 0.0, 1.0]), dt=1e-3,
-                                    tube=(-1, 1), gamma_i=1.0, Q=Q)
+    ctrl = tmrac.StateFeedbackTMRAC(
+        tmrac.ReferenceModel(A, [0.0, 0.0, 1.0]), dt=1e-3, tube=(-1, 1), gamma_i=1.0, Q=Q
+    )
     np.testing.assert_allclose(ctrl.P, solve_continuous_lyapunov(A.T, -Q), rtol=1e-9, atol=1e-12)
 
 
 def test_example1_Q_gives_S_equal_e():
-    ctrl = tmrac.StateFeedbackTMRAC(tmrac.ReferenceModel([[-5.0]], [2.0]), dt=1e-3,
-                                    tube=(-1, 1), gamma_i=9.0, Q=5.0)
+    ctrl = tmrac.StateFeedbackTMRAC(
+        tmrac.ReferenceModel([[-5.0]], [2.0]), dt=1e-3, tube=(-1, 1), gamma_i=9.0, Q=5.0
+    )
     assert ctrl.P[0, 0] * 2.0 == pytest.approx(1.0, rel=1e-14)
 
 

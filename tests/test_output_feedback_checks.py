@@ -24,8 +24,13 @@ def test_good_configuration_builds_and_runs():
 
 @pytest.mark.parametrize(
     "lam,name",
-    [((1.0, -2.0), "lam"), ((1.0,), "lam"), ((1.0, 2.0, 1.0), "lam"), ((2.0, 4.0), "lam"),
-     ((1.0, np.nan), "lam")],
+    [
+        ((1.0, -2.0), "lam"),
+        ((1.0,), "lam"),
+        ((1.0, 2.0, 1.0), "lam"),
+        ((2.0, 4.0), "lam"),
+        ((1.0, np.nan), "lam"),
+    ],
 )
 def test_lambda_rejected(lam, name):
     with pytest.raises(InvalidParameterError, match=rf"^{name}\b"):
@@ -42,10 +47,10 @@ def test_lambda_for_first_order_plant():
 @pytest.mark.parametrize(
     "num,den,why",
     [
-        ([1.0], [1.0, 3.0, 2.0], "relative degree"),        # relative degree two
-        ([1.0, -1.0], [1.0, 3.0, 2.0], "positive"),         # non-minimum phase: not SPR
-        ([-1.0], [1.0, 1.0], "gain"),                       # negative high-frequency gain
-        ([1.0, 5.0], [1.0, 0.2, 25.0], "positive"),         # Re W(jw) < 0 above resonance
+        ([1.0], [1.0, 3.0, 2.0], "relative degree"),  # relative degree two
+        ([1.0, -1.0], [1.0, 3.0, 2.0], "positive"),  # non-minimum phase: not SPR
+        ([-1.0], [1.0, 1.0], "gain"),  # negative high-frequency gain
+        ([1.0, 5.0], [1.0, 0.2, 25.0], "positive"),  # Re W(jw) < 0 above resonance
     ],
 )
 def test_reference_model_not_spr_rejected(num, den, why):
@@ -67,7 +72,9 @@ def test_spr_agrees_with_a_frequency_sweep(seed):
     den = np.poly(-rng.uniform(0.2, 5.0, m))
     if m >= 2 and rng.random() < 0.5:  # a lightly damped pair
         wn, zeta = rng.uniform(0.5, 5.0), rng.uniform(0.02, 0.5)
-        den = np.polymul([1.0, 2 * zeta * wn, wn * wn], np.atleast_1d(np.poly(-rng.uniform(0.2, 5.0, m - 2))))
+        den = np.polymul(
+            [1.0, 2 * zeta * wn, wn * wn], np.atleast_1d(np.poly(-rng.uniform(0.2, 5.0, m - 2)))
+        )
     num = np.atleast_1d(np.poly(rng.uniform(-6.0, 1.0, m - 1))) * rng.uniform(0.5, 2.0)
     ok, _ = tmrac._core.strictly_positive_real(num, den)
     w = np.logspace(-4, 5, 200_001)
@@ -131,10 +138,16 @@ def test_plant_order_and_output_required():
         tmrac.simulate(tmrac.LinearPlant(np.eye(2), [1.0, 1.0]), ctrl(), r=1.0, t_final=0.1)
 
 
-@pytest.mark.parametrize("kw,name", [(dict(order=0), "order"), (dict(order=2.0), "order"),
-                                     (dict(gamma_i=np.eye(3)), "gamma_i"),
-                                     (dict(theta0=[0.0] * 3), "theta0"),
-                                     (dict(xr0=[0.0, 0.0]), "xr0")])
+@pytest.mark.parametrize(
+    "kw,name",
+    [
+        (dict(order=0), "order"),
+        (dict(order=2.0), "order"),
+        (dict(gamma_i=np.eye(3)), "gamma_i"),
+        (dict(theta0=[0.0] * 3), "theta0"),
+        (dict(xr0=[0.0, 0.0]), "xr0"),
+    ],
+)
 def test_bad_output_feedback_parameters(kw, name):
     with pytest.raises(InvalidParameterError, match=rf"^{name}\b"):
         ctrl(**kw)

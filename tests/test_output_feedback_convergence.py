@@ -14,8 +14,22 @@ from scipy.signal import tf2ss
 import tmrac
 
 # Example 2 (SPEC §7): y = (s+3)/(s^2+3s-10) u, y_r = 1/(s+1) u_r, lambda = s+2
-EX2 = dict(num=[1.0, 3.0], den=[1.0, 3.0, -10.0], ar=-1.0, br=1.0, cr=1.0, lam0=2.0,
-           Gi=5.0, Gp=0.5, gc=1.0, eps=0.5, lo=-1.0, hi=1.0, r=-2.0, s=1)
+EX2 = dict(
+    num=[1.0, 3.0],
+    den=[1.0, 3.0, -10.0],
+    ar=-1.0,
+    br=1.0,
+    cr=1.0,
+    lam0=2.0,
+    Gi=5.0,
+    Gp=0.5,
+    gc=1.0,
+    eps=0.5,
+    lo=-1.0,
+    hi=1.0,
+    r=-2.0,
+    s=1,
+)
 T = 3.0
 DTS = (1e-2, 1e-3, 1e-4)
 
@@ -48,12 +62,14 @@ class Loop:
     def rhs(self, t, z, sliding):
         p = self.p
         y, e, eta, th, uc, u = self.signals(z)
-        return np.r_[self.A @ z[0:2] + self.b * u,
-                     p["ar"] * z[2] + p["br"] * (p["r"] + uc),
-                     -p["lam0"] * z[3] + u,
-                     -p["lam0"] * z[4] + y,
-                     -p["s"] * p["Gi"] * eta,
-                     0.0 if sliding else self.raw_thc_rate(z)]
+        return np.r_[
+            self.A @ z[0:2] + self.b * u,
+            p["ar"] * z[2] + p["br"] * (p["r"] + uc),
+            -p["lam0"] * z[3] + u,
+            -p["lam0"] * z[4] + y,
+            -p["s"] * p["Gi"] * eta,
+            0.0 if sliding else self.raw_thc_rate(z),
+        ]
 
     def solve(self, t_end, method):
         s, eps = self.p["s"], self.p["eps"]
@@ -61,18 +77,29 @@ class Loop:
 
         def hit(t, z, sliding):  # s(1+theta_c) - eps reaches 0 from above
             return s * (1.0 + z[9]) - eps
+
         hit.terminal, hit.direction = True, -1
 
         def leave(t, z, sliding):  # the raw rate turns inward
             return s * self.raw_thc_rate(z)
+
         leave.terminal, leave.direction = True, 1
 
         t0, z0, sliding = 0.0, np.zeros(10), False
         segments, self.n_slides = [], 0
         while t0 < t_end:
-            sol = solve_ivp(self.rhs, (t0, t_end), z0, method=method, rtol=1e-10, atol=1e-12,
-                            max_step=1e-3, dense_output=True, args=(sliding,),
-                            events=[leave] if sliding else [hit])
+            sol = solve_ivp(
+                self.rhs,
+                (t0, t_end),
+                z0,
+                method=method,
+                rtol=1e-10,
+                atol=1e-12,
+                max_step=1e-3,
+                dense_output=True,
+                args=(sliding,),
+                events=[leave] if sliding else [hit],
+            )
             assert sol.status >= 0, sol.message
             segments.append((t0, sol.t[-1], sol.sol))
             t0, z0 = sol.t[-1], sol.y[:, -1].copy()
@@ -97,10 +124,19 @@ class Loop:
 def discrete_run(p, dt):
     ctrl = tmrac.OutputFeedbackTMRAC(
         tmrac.ReferenceModel.from_transfer_function([p["cr"] * p["br"]], [1.0, -p["ar"]]),
-        order=2, lam=[1.0, p["lam0"]], dt=dt, tube=(p["lo"], p["hi"]), gamma_i=p["Gi"],
-        gamma_p=p["Gp"], gamma_c=p["gc"], eps=p["eps"], sign=p["s"])
-    return tmrac.simulate(tmrac.LinearPlant.from_transfer_function(p["num"], p["den"]), ctrl,
-                          r=p["r"], t_final=T)
+        order=2,
+        lam=[1.0, p["lam0"]],
+        dt=dt,
+        tube=(p["lo"], p["hi"]),
+        gamma_i=p["Gi"],
+        gamma_p=p["Gp"],
+        gamma_c=p["gc"],
+        eps=p["eps"],
+        sign=p["s"],
+    )
+    return tmrac.simulate(
+        tmrac.LinearPlant.from_transfer_function(p["num"], p["den"]), ctrl, r=p["r"], t_final=T
+    )
 
 
 # The second case drives theta_c onto the projection edge (Example 2 with gamma_c = 20).
@@ -125,10 +161,13 @@ def errors(request):
         th = np.array([q[3] for q in sig])
         u = np.array([q[5] for q in sig])
         uc = np.array([q[4] for q in sig])
-        errs[dt] = dict(y=np.max(np.abs(res.y - y)), u=np.max(np.abs(res.u - u)),
-                        theta=np.max(np.abs(res.theta - th)),
-                        theta_c=np.max(np.abs(res.theta_c - Z[9])),
-                        yr=np.max(np.abs(res.yr - p["cr"] * Z[2])))
+        errs[dt] = dict(
+            y=np.max(np.abs(res.y - y)),
+            u=np.max(np.abs(res.u - u)),
+            theta=np.max(np.abs(res.theta - th)),
+            theta_c=np.max(np.abs(res.theta_c - Z[9])),
+            yr=np.max(np.abs(res.yr - p["cr"] * Z[2])),
+        )
     return request.param, loop, errs, uc
 
 

@@ -19,13 +19,16 @@ H, T = 1e-3, 10.0
 
 rng = np.random.default_rng(99)
 M = rng.normal(size=(2, 2))
-GI = 4.0 * (M @ M.T / 2 + 0.5 * np.eye(2))   # SPD, non-diagonal
+GI = 4.0 * (M @ M.T / 2 + 0.5 * np.eye(2))  # SPD, non-diagonal
 v = rng.normal(size=2)
-GP = 0.4 * np.outer(v, v) / (v @ v)          # PSD, rank one
+GP = 0.4 * np.outer(v, v) / (v @ v)  # PSD, rank one
 THETA0 = np.array([-0.3, 0.4])
 
-SIGNALS = {"plus3": lambda t: 3.0 + 0 * t, "minus3": lambda t: -3.0 + 0 * t,
-           "sine": lambda t: 1.0 + 2.5 * np.sin(1.5 * t)}
+SIGNALS = {
+    "plus3": lambda t: 3.0 + 0 * t,
+    "minus3": lambda t: -3.0 + 0 * t,
+    "sine": lambda t: 1.0 + 2.5 * np.sin(1.5 * t),
+}
 
 
 def run_pair(tube, rname, sign):
@@ -34,14 +37,22 @@ def run_pair(tube, rname, sign):
     t = np.arange(int(round(T / H))) * H
     r = SIGNALS[rname](t)
     band = (-1.0, 1.0) if tube else None
-    common = dict(dt=H, tube=band, gamma_i=GI, gamma_p=GP, gamma_c=3.0, eps=0.5,
-                  theta0=sign * THETA0, theta_c0=0.3 if sign > 0 else -1.8, sign=sign)
+    common = dict(
+        dt=H,
+        tube=band,
+        gamma_i=GI,
+        gamma_p=GP,
+        gamma_c=3.0,
+        eps=0.5,
+        theta0=sign * THETA0,
+        theta_c0=0.3 if sign > 0 else -1.8,
+        sign=sign,
+    )
 
     ref_of = tmrac.ReferenceModel.from_transfer_function([KR], [1.0, -AR])
     plant_of = tmrac.LinearPlant.from_transfer_function([b], [1.0, -A])
     plant_of = tmrac.LinearPlant(plant_of.A, plant_of.b, x0=[y0 / plant_of.c[0]], c=plant_of.c)
-    of = tmrac.OutputFeedbackTMRAC(ref_of, order=1, lam=None,
-                                   xr0=[yr0 / ref_of.c[0]], **common)
+    of = tmrac.OutputFeedbackTMRAC(ref_of, order=1, lam=None, xr0=[yr0 / ref_of.c[0]], **common)
     res_of = tmrac.simulate(plant_of, of, r=r, t_final=T)
 
     ref_sf = tmrac.ReferenceModel(A=[[AR]], b=[KR])
@@ -50,12 +61,14 @@ def run_pair(tube, rname, sign):
     return of, res_of, sf, res_sf
 
 
-PARAMS = [(tube, rname, sign) for tube in (True, False) for rname in SIGNALS
-          for sign in (1, -1)]
+PARAMS = [(tube, rname, sign) for tube in (True, False) for rname in SIGNALS for sign in (1, -1)]
 
 
-@pytest.fixture(scope="module", params=PARAMS, ids=lambda p: f"{'tube' if p[0] else 'classical'}"
-                f"-{p[1]}-s{'+' if p[2] > 0 else '-'}")
+@pytest.fixture(
+    scope="module",
+    params=PARAMS,
+    ids=lambda p: f"{'tube' if p[0] else 'classical'}-{p[1]}-s{'+' if p[2] > 0 else '-'}",
+)
 def pair(request):
     return request.param, run_pair(*request.param)
 
@@ -73,10 +86,14 @@ def test_same_trajectories(pair):
     (tube, rname, sign), (of, res_of, sf, res_sf) = pair
     assert res_of.n_steps == res_sf.n_steps
     assert_allclose(res_sf.S, res_sf.e[:, 0], rtol=1e-13, atol=1e-15)
-    pairs = {"y/x": (res_of.y, res_sf.x[:, 0]), "yr/xr": (res_of.yr, res_sf.xr[:, 0]),
-             "e": (res_of.e, res_sf.e[:, 0]), "e/S": (res_of.e, res_sf.S),
-             "yr_lower": (res_of.yr_lower, res_sf.xr_lower[:, 0]),
-             "yr_upper": (res_of.yr_upper, res_sf.xr_upper[:, 0])}
+    pairs = {
+        "y/x": (res_of.y, res_sf.x[:, 0]),
+        "yr/xr": (res_of.yr, res_sf.xr[:, 0]),
+        "e": (res_of.e, res_sf.e[:, 0]),
+        "e/S": (res_of.e, res_sf.S),
+        "yr_lower": (res_of.yr_lower, res_sf.xr_lower[:, 0]),
+        "yr_upper": (res_of.yr_upper, res_sf.xr_upper[:, 0]),
+    }
     for key in ("u", "ua", "uc", "theta", "theta_c", "omega"):
         pairs[key] = (getattr(res_of, key), getattr(res_sf, key))
     for key, (got, want) in pairs.items():

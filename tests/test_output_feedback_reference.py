@@ -12,13 +12,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from scipy.signal import tf2ss
-
-import tmrac
 from scipy_reference import zoh
 
+import tmrac
+
 RTOL = ATOL = 1e-9
-SIGNALS = ("y", "yr", "e", "yr_lower", "yr_upper", "u", "ua", "uc", "omega", "theta",
-           "theta_c")
+SIGNALS = ("y", "yr", "e", "yr_lower", "yr_upper", "u", "ua", "uc", "omega", "theta", "theta_c")
 
 
 def realise(num, den, rng):
@@ -102,9 +101,19 @@ def reference_run(c):
         else:
             uc, ua = 0.0, v
         u = ua + uc
-        for name, val in (("y", y), ("yr", yr), ("e", e), ("yr_lower", cr @ xl),
-                          ("yr_upper", cr @ xu), ("u", u), ("ua", ua), ("uc", uc),
-                          ("omega", om), ("theta", th), ("theta_c", thc)):
+        for name, val in (
+            ("y", y),
+            ("yr", yr),
+            ("e", e),
+            ("yr_lower", cr @ xl),
+            ("yr_upper", cr @ xu),
+            ("u", u),
+            ("ua", ua),
+            ("uc", uc),
+            ("omega", om),
+            ("theta", th),
+            ("theta_c", thc),
+        ):
             rec[name].append(np.copy(val))
         # step 4: reference model, tube edges, filters, gains; then the plant with u + d
         lo_k, hi_k = (band[0][k], band[1][k]) if band is not None else (0.0, 0.0)
@@ -121,9 +130,14 @@ def reference_run(c):
             clipped += thc != raw
         x = Phi @ x + Gam * (u + d[k])
     out = {k: np.array(v) for k, v in rec.items()}
-    final = dict(theta_i=thI, theta_c=thc, yr=cr @ xr,
-                 x1=f1.output() if f1 else np.zeros(0), x2=f2.output() if f2 else np.zeros(0),
-                 clipped=clipped)
+    final = dict(
+        theta_i=thI,
+        theta_c=thc,
+        yr=cr @ xr,
+        x1=f1.output() if f1 else np.zeros(0),
+        x2=f2.output() if f2 else np.zeros(0),
+        clipped=clipped,
+    )
     return out, final
 
 
@@ -136,11 +150,30 @@ def spd(rng, n, scale, rank=None):
 
 
 # Example 2 (SPEC §7)
-EX2 = dict(num=[1.0, 3.0], den=[1.0, 3.0, -10.0], num_r=[1.0], den_r=[1.0, 1.0],
-           lam=[1.0, 2.0], Gi=5.0 * np.eye(4), Gp=0.5 * np.eye(4), gc=1.0, eps=0.5, s=1,
-           h=1e-3, T=10.0, r=lambda t: -2.0 + 0 * t, d=lambda t: 0 * t, lo=-1.0, hi=1.0,
-           tube=True, sim_band=False, x0=np.zeros(2), xr0=np.zeros(1), theta0=np.zeros(4),
-           thc0=0.0)
+EX2 = dict(
+    num=[1.0, 3.0],
+    den=[1.0, 3.0, -10.0],
+    num_r=[1.0],
+    den_r=[1.0, 1.0],
+    lam=[1.0, 2.0],
+    Gi=5.0 * np.eye(4),
+    Gp=0.5 * np.eye(4),
+    gc=1.0,
+    eps=0.5,
+    s=1,
+    h=1e-3,
+    T=10.0,
+    r=lambda t: -2.0 + 0 * t,
+    d=lambda t: 0 * t,
+    lo=-1.0,
+    hi=1.0,
+    tube=True,
+    sim_band=False,
+    x0=np.zeros(2),
+    xr0=np.zeros(1),
+    theta0=np.zeros(4),
+    thc0=0.0,
+)
 
 # Third order, unstable ((s-1)(s^2+2s+5)), zeros -1, -4, k_p = 2; W_r = 3(s+2)/((s+1)(s+3))
 # is SPR; lambda = (s+2)(s+5) contains W_r's zero so matching is possible.
@@ -153,11 +186,30 @@ def third_order(rng):
     Gp = spd(rng, 6, 0.2, rank=3)  # PSD, singular, non-diagonal
     assert abs(Gi[0, 1]) > 1e-3 and abs(Gp[0, 1]) > 1e-3
     assert np.linalg.eigvalsh(Gp).min() > -1e-12 and np.linalg.eigvalsh(Gp).min() < 1e-9
-    return dict(num=NUM3, den=DEN3, num_r=[3.0, 6.0], den_r=[1.0, 4.0, 3.0],
-                lam=[1.0, 7.0, 10.0], Gi=Gi, Gp=Gp, gc=1.0, eps=0.5, s=1, h=2e-3, T=8.0,
-                r=lambda t: 1.0 + 1.5 * np.sin(2.0 * t), d=lambda t: 0 * t, lo=-1.0, hi=1.0,
-                tube=True, sim_band=False, x0=np.array([0.3, -0.2, 0.1]),
-                xr0=np.array([0.2, -0.1]), theta0=0.1 * rng.normal(size=6), thc0=0.2)
+    return dict(
+        num=NUM3,
+        den=DEN3,
+        num_r=[3.0, 6.0],
+        den_r=[1.0, 4.0, 3.0],
+        lam=[1.0, 7.0, 10.0],
+        Gi=Gi,
+        Gp=Gp,
+        gc=1.0,
+        eps=0.5,
+        s=1,
+        h=2e-3,
+        T=8.0,
+        r=lambda t: 1.0 + 1.5 * np.sin(2.0 * t),
+        d=lambda t: 0 * t,
+        lo=-1.0,
+        hi=1.0,
+        tube=True,
+        sim_band=False,
+        x0=np.array([0.3, -0.2, 0.1]),
+        xr0=np.array([0.2, -0.1]),
+        theta0=0.1 * rng.normal(size=6),
+        thc0=0.2,
+    )
 
 
 def case(name):
@@ -172,13 +224,26 @@ def case(name):
         # k_p < 0, k_r > 0: s = -1; Gamma_p positive definite; theta_c0 = 0 must be clipped
         # to -1 - eps; gamma_c large so the s = -1 projection edge is reached.
         c = third_order(rng)
-        c.update(num=[-v for v in NUM3], s=-1, Gp=spd(rng, 6, 0.3), thc0=0.0, gc=30.0,
-                 theta0=-c["theta0"])
+        c.update(
+            num=[-v for v in NUM3],
+            s=-1,
+            Gp=spd(rng, 6, 0.3),
+            thc0=0.0,
+            gc=30.0,
+            theta0=-c["theta0"],
+        )
         assert np.linalg.eigvalsh(c["Gp"]).min() > 0.0
     elif name == "moving_band":
-        c = dict(EX2, T=6.0, sim_band=True, gc=20.0, x0=np.array([0.2, -0.1]),
-                 xr0=np.array([0.3]), r=lambda t: -2.0 + np.sin(1.7 * t),
-                 d=lambda t: 0.3 * np.sin(5.0 * t))
+        c = dict(
+            EX2,
+            T=6.0,
+            sim_band=True,
+            gc=20.0,
+            x0=np.array([0.2, -0.1]),
+            xr0=np.array([0.3]),
+            r=lambda t: -2.0 + np.sin(1.7 * t),
+            d=lambda t: 0.3 * np.sin(5.0 * t),
+        )
         c["lo"] = lambda t: -1.0 - 0.5 * np.sin(1.3 * t)
         c["hi"] = lambda t: 0.5 + 0.8 * np.cos(0.7 * t)
     else:
@@ -196,20 +261,35 @@ def case(name):
     return c
 
 
-CASES = ["example2", "third_order_tube", "third_order_classical", "negative_sign",
-         "moving_band"]
+CASES = ["example2", "third_order_tube", "third_order_classical", "negative_sign", "moving_band"]
 
 
 def run_both(c):
     n = len(c["den"]) - 1
     ctrl = tmrac.OutputFeedbackTMRAC(
-        tmrac.ReferenceModel.from_transfer_function(c["num_r"], c["den_r"]), order=n,
-        lam=c["lam"], dt=c["h"], tube=(-1.0, 1.0) if c["tube"] else None, gamma_i=c["Gi"],
-        gamma_p=c["Gp"], gamma_c=c["gc"], eps=c["eps"], theta0=c["theta0"],
-        sign=c["s"], xr0=c["xr0"], **({} if c["thc0"] == 0.0 else {"theta_c0": c["thc0"]}))
+        tmrac.ReferenceModel.from_transfer_function(c["num_r"], c["den_r"]),
+        order=n,
+        lam=c["lam"],
+        dt=c["h"],
+        tube=(-1.0, 1.0) if c["tube"] else None,
+        gamma_i=c["Gi"],
+        gamma_p=c["Gp"],
+        gamma_c=c["gc"],
+        eps=c["eps"],
+        theta0=c["theta0"],
+        sign=c["s"],
+        xr0=c["xr0"],
+        **({} if c["thc0"] == 0.0 else {"theta_c0": c["thc0"]}),
+    )
     plant = tmrac.LinearPlant.from_transfer_function(c["num"], c["den"], x0=c["x0"])
-    res = tmrac.simulate(plant, ctrl, r=c["r"], t_final=len(c["r"]) * c["h"], d=c["d"],
-                         tube=c["band"] if c["sim_band"] else None)
+    res = tmrac.simulate(
+        plant,
+        ctrl,
+        r=c["r"],
+        t_final=len(c["r"]) * c["h"],
+        d=c["d"],
+        tube=c["band"] if c["sim_band"] else None,
+    )
     ref, final = reference_run(c)
     return ctrl, res, ref, final
 
@@ -235,8 +315,12 @@ def test_every_signal_matches_reference(runs):
         assert got.shape == ref[key].shape, key
         assert_allclose(got, ref[key], rtol=RTOL, atol=ATOL, err_msg=f"{name}: {key}")
     # y through tmrac's own realisation must also be its recorded y
-    assert_allclose(res.x @ tmrac.LinearPlant.from_transfer_function(c["num"], c["den"]).c,
-                    res.y, rtol=1e-12, atol=1e-12)
+    assert_allclose(
+        res.x @ tmrac.LinearPlant.from_transfer_function(c["num"], c["den"]).c,
+        res.y,
+        rtol=1e-12,
+        atol=1e-12,
+    )
     # non-trivial: adaptation moved every gain and tracking error was not negligible
     assert np.ptp(ref["theta"], axis=0).min() > 1e-3
     assert np.abs(ref["e"]).max() > 1e-2

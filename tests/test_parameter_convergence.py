@@ -7,7 +7,6 @@ computed below, so the scalar tests check it tightly and theta* loosely.
 """
 
 import numpy as np
-import pytest
 
 import tmrac
 
@@ -39,9 +38,16 @@ THETA1_D = np.array([(np.exp(ar * DT) - np.exp(a * DT)) / _G, _Gr / _G])
 
 
 def example1(tube, gamma_c=1.0):
-    return tmrac.StateFeedbackTMRAC(tmrac.ReferenceModel(A=[[ar]], b=[br]), dt=DT, tube=tube,
-                                    gamma_i=9.0, gamma_p=0.6, gamma_c=gamma_c, eps=0.5,
-                                    Q=[[5.0]])
+    return tmrac.StateFeedbackTMRAC(
+        tmrac.ReferenceModel(A=[[ar]], b=[br]),
+        dt=DT,
+        tube=tube,
+        gamma_i=9.0,
+        gamma_p=0.6,
+        gamma_c=gamma_c,
+        eps=0.5,
+        Q=[[5.0]],
+    )
 
 
 def test_scalar_classical_converges_to_theta_star():
@@ -63,8 +69,9 @@ def test_two_state_classical_converges_to_theta_star():
     theta_star = matching(A, bp, Ar, br)
     assert np.allclose(theta_star, [-6.0 / 1.5, -2.0 / 1.5, 1.0 / k])
     T = 100.0
-    ctrl = tmrac.StateFeedbackTMRAC(tmrac.ReferenceModel(A=Ar, b=br), dt=DT, tube=None,
-                                    gamma_i=10.0, gamma_p=0.5, Q=np.eye(2))
+    ctrl = tmrac.StateFeedbackTMRAC(
+        tmrac.ReferenceModel(A=Ar, b=br), dt=DT, tube=None, gamma_i=10.0, gamma_p=0.5, Q=np.eye(2)
+    )
     res = tmrac.simulate(tmrac.LinearPlant(A, bp), ctrl, r=square(T), t_final=T)
     # no exact discrete match for n = 2: a residual O(dt) bias (~3e-3 observed) remains
     assert np.max(np.abs(res.theta[-1] - theta_star)) < 1e-2
@@ -76,8 +83,9 @@ def test_scalar_tube_converges_to_theta_star_and_theta_c_star():
     # identifiable: theta_c -> theta_r* - 1 (u = theta_x x + theta_r r + (1 + theta_c) u_c).
     # With Example 1's gamma_c = 1 this takes ~1000 s; gamma_c = 10 is several times faster.
     T = 400.0
-    res = tmrac.simulate(tmrac.LinearPlant([[a]], [b]), example1((-1.0, 1.0), gamma_c=10.0),
-                         r=square(T), t_final=T)
+    res = tmrac.simulate(
+        tmrac.LinearPlant([[a]], [b]), example1((-1.0, 1.0), gamma_c=10.0), r=square(T), t_final=T
+    )
     last = slice(-40000, None)
     inside = np.abs(res.uc[last]) < 1.0
     assert 0.2 < inside.mean() < 0.8  # the excitation argument above holds
@@ -91,8 +99,9 @@ def test_scalar_tube_converges_to_theta_star_and_theta_c_star():
 def test_scalar_tube_example1_gains_converge_slowly():
     # Example 1 gains exactly (gamma_c = 1): still converging, but toward the same values.
     T = 1000.0
-    res = tmrac.simulate(tmrac.LinearPlant([[a]], [b]), example1((-1.0, 1.0)), r=square(T),
-                         t_final=T)
+    res = tmrac.simulate(
+        tmrac.LinearPlant([[a]], [b]), example1((-1.0, 1.0)), r=square(T), t_final=T
+    )
     err = np.abs(np.c_[res.theta, res.theta_c] - np.r_[THETA1_D, THETA1_D[1] - 1.0])
     k200 = int(200.0 / DT)
     assert np.all(err[-1] < 0.2 * err[k200])

@@ -45,8 +45,9 @@ def test_config_maps_the_error_by_its_parameter():
     assert info.value.key == "controller.sigma" and "must be >= 0" in str(info.value)
 
 
-@pytest.mark.parametrize("kind,cls", [("state", tmrac.StateFeedbackTMRAC),
-                                      ("output", tmrac.OutputFeedbackTMRAC)])
+@pytest.mark.parametrize(
+    "kind,cls", [("state", tmrac.StateFeedbackTMRAC), ("output", tmrac.OutputFeedbackTMRAC)]
+)
 def test_signature_keys_and_docs_come_from_the_schema(kind, cls):
     sig = inspect.signature(cls)
     names = [p.name for p in _params.params(kind)]
@@ -65,8 +66,18 @@ def test_every_converted_parameter_reaches_the_core_struct():
     attributes), and each value is set: non-default values are read back from the struct."""
     for kind, sizes in (("state", dict(n=1, m=2, nr=1)), ("output", dict(n=2, m=4, nr=1))):
         values = {p.name: p.default for p in _params.params(kind)}
-        values.update(dt=2e-3, tube=(-2.0, 3.0), gamma_i=4.0, sigma=0.25, theta_max=7.0,
-                      theta_box=(-5.0, 5.0), u_max=9.0, hedge=False, order=2, lam=[1.0, 2.0])
+        values.update(
+            dt=2e-3,
+            tube=(-2.0, 3.0),
+            gamma_i=4.0,
+            sigma=0.25,
+            theta_max=7.0,
+            theta_box=(-5.0, 5.0),
+            u_max=9.0,
+            hedge=False,
+            order=2,
+            lam=[1.0, 2.0],
+        )
         core = _params.core_parameters(kind, values, **sizes)
         assert core.dt == 2e-3 and core.tube == (-2.0, 3.0) and not core.hedge
         assert core.robust.sigma == 0.25 and core.robust.ball_radius == 7.0
@@ -83,19 +94,36 @@ def test_signal_tables_are_the_cores_records():
     ctrl = tmrac.StateFeedbackTMRAC(REF, dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0)
     plant = tmrac.LinearPlant([[1.0]], [0.5])
     empty = np.zeros(0)
-    out = _core.simulate_state_feedback(ctrl, plant.A, plant.b, plant.x0, np.full(10, 3.0),
-                                        empty, empty, empty, 1, np.inf,
-                                        list(_core.STATE_FEEDBACK_SIGNALS), None)
+    out = _core.simulate_state_feedback(
+        ctrl,
+        plant.A,
+        plant.b,
+        plant.x0,
+        np.full(10, 3.0),
+        empty,
+        empty,
+        empty,
+        1,
+        np.inf,
+        list(_core.STATE_FEEDBACK_SIGNALS),
+        None,
+    )
     assert tuple(out) == _core.STATE_FEEDBACK_SIGNALS
     assert all(not a.flags.writeable for a in out.values())
     assert len(set(_core.OUTPUT_FEEDBACK_SIGNALS)) == 12 and "y" in _core.OUTPUT_FEEDBACK_SIGNALS
 
 
 HALF_MADE = [
-    ("get_state", lambda c: c.get_state()), ("theta", lambda c: c.theta), ("P", lambda c: c.P),
-    ("step", lambda c: c.step(np.zeros(1), 1.0)), ("order", lambda c: c.order),
-    ("reset", lambda c: c.reset()), ("simulate", lambda c: tmrac.simulate(
-        tmrac.LinearPlant([[1.0]], [0.5]), c, r=1.0, t_final=0.01)),
+    ("get_state", lambda c: c.get_state()),
+    ("theta", lambda c: c.theta),
+    ("P", lambda c: c.P),
+    ("step", lambda c: c.step(np.zeros(1), 1.0)),
+    ("order", lambda c: c.order),
+    ("reset", lambda c: c.reset()),
+    (
+        "simulate",
+        lambda c: tmrac.simulate(tmrac.LinearPlant([[1.0]], [0.5]), c, r=1.0, t_final=0.01),
+    ),
 ]
 
 

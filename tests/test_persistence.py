@@ -14,10 +14,10 @@ import pickle
 
 import numpy as np
 import pytest
+from scipy_reference import zoh
 
 import tmrac
 from tmrac import InvalidParameterError
-from scipy_reference import zoh
 
 DT = 1e-3
 STEPS = 4000
@@ -30,27 +30,54 @@ SF_PLANT = (AR - np.outer(BR / THR, THX), BR / THR)
 
 
 def make_sf(tube=(-1.0, 1.0), **kw):
-    args = dict(dt=DT, tube=tube, gamma_i=[[8.0, 1.0, 0.0], [1.0, 6.0, 0.5], [0.0, 0.5, 4.0]],
-                gamma_p=0.3, gamma_c=2.0, eps=0.4, Q=np.diag([2.0, 1.0]), theta0=[0.1, 0.0, 0.5],
-                theta_c0=0.3, sign=1, xr0=[0.2, -0.1])
+    args = dict(
+        dt=DT,
+        tube=tube,
+        gamma_i=[[8.0, 1.0, 0.0], [1.0, 6.0, 0.5], [0.0, 0.5, 4.0]],
+        gamma_p=0.3,
+        gamma_c=2.0,
+        eps=0.4,
+        Q=np.diag([2.0, 1.0]),
+        theta0=[0.1, 0.0, 0.5],
+        theta_c0=0.3,
+        sign=1,
+        xr0=[0.2, -0.1],
+    )
     args.update(kw)
     return tmrac.StateFeedbackTMRAC(tmrac.ReferenceModel(A=AR, b=BR), **args)
 
 
 def make_sf1(**kw):
-    return tmrac.StateFeedbackTMRAC(tmrac.ReferenceModel(A=[[-5.0]], b=[2.0]), dt=DT,
-                                    tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, Q=5.0, **kw)
+    return tmrac.StateFeedbackTMRAC(
+        tmrac.ReferenceModel(A=[[-5.0]], b=[2.0]),
+        dt=DT,
+        tube=(-1.0, 1.0),
+        gamma_i=9.0,
+        gamma_p=0.6,
+        Q=5.0,
+        **kw,
+    )
 
 
 OF_PLANT = tmrac.LinearPlant.from_transfer_function([1.0, 3.0], [1.0, 3.0, -10.0])
 
 
 def make_of(tube=(-1.0, 1.0), **kw):
-    args = dict(order=2, lam=[1.0, 2.0], dt=DT, tube=tube, gamma_i=5.0, gamma_p=0.5,
-                gamma_c=1.5, eps=0.5, theta_c0=-0.2)
+    args = dict(
+        order=2,
+        lam=[1.0, 2.0],
+        dt=DT,
+        tube=tube,
+        gamma_i=5.0,
+        gamma_p=0.5,
+        gamma_c=1.5,
+        eps=0.5,
+        theta_c0=-0.2,
+    )
     args.update(kw)
-    return tmrac.OutputFeedbackTMRAC(tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0]),
-                                     **args)
+    return tmrac.OutputFeedbackTMRAC(
+        tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0]), **args
+    )
 
 
 FAMILIES = {
@@ -103,8 +130,9 @@ def restore(how, ctrl, make, tube):
     if how == "deepcopy":
         return copy.deepcopy(ctrl)
     if how == "json":  # the state as plain JSON (exact: repr of a float round-trips)
-        text = json.dumps({k: v.tolist() if isinstance(v, np.ndarray) else v
-                           for k, v in ctrl.get_state().items()})
+        text = json.dumps(
+            {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in ctrl.get_state().items()}
+        )
         fresh = make(tube=tube)
         fresh.set_state(json.loads(text))
         return fresh
@@ -143,8 +171,13 @@ def test_pickle_keeps_strict_mode_and_configuration(family):
     drive(ctrl, family, np.zeros(2), 0, 500, {})
     clone = pickle.loads(pickle.dumps(ctrl))
     assert clone.strict and type(clone) is type(ctrl)
-    assert (clone.order, clone.dt, clone.sign, clone.eps, clone.tube) == \
-        (ctrl.order, ctrl.dt, ctrl.sign, ctrl.eps, ctrl.tube)
+    assert (clone.order, clone.dt, clone.sign, clone.eps, clone.tube) == (
+        ctrl.order,
+        ctrl.dt,
+        ctrl.sign,
+        ctrl.eps,
+        ctrl.tube,
+    )
     with pytest.raises(tmrac.BadSampleError):
         clone.step(np.full(2, math.nan) if family == "state" else math.nan, 1.0)
 
@@ -160,8 +193,9 @@ def test_get_state_is_a_copy_and_set_state_of_own_state_is_a_no_op(family):
         s[key][...] = 99.0  # must not write through into the controller
     assert_states_equal(a.get_state(), b.get_state())
     a.set_state(a.get_state())
-    np.testing.assert_array_equal(drive(a, family, x, 700, 1200, {})[0],
-                                  drive(b, family, x, 700, 1200, {})[0])
+    np.testing.assert_array_equal(
+        drive(a, family, x, 700, 1200, {})[0], drive(b, family, x, 700, 1200, {})[0]
+    )
 
 
 # ---------------------------------------------------------------- rejections
@@ -224,19 +258,32 @@ def rejections(family):
         # θ_c outside s (1 + θ_c) >= ε (s = +1, ε = 0.5 or 0.4): well outside, and one ulp
         # past the edge the controller itself uses.
         ("theta_c outside", mutated(s, theta_c=-0.9), r"^state\.theta_c.*projection"),
-        ("theta_c one ulp out", mutated(s, theta_c=np.nextafter(edge(family), -math.inf)),
-         r"^state\.theta_c.*projection"),
+        (
+            "theta_c one ulp out",
+            mutated(s, theta_c=np.nextafter(edge(family), -math.inf)),
+            r"^state\.theta_c.*projection",
+        ),
     ]
     if family == "state":
         cases.append(("x1 given", mutated(s, x1=np.zeros(1)), r"^state\.x1"))
-        cases.append(("output-feedback state", other_state("output"),
-                      r"^state: saved from a OutputFeedbackTMRAC"))
+        cases.append(
+            (
+                "output-feedback state",
+                other_state("output"),
+                r"^state: saved from a OutputFeedbackTMRAC",
+            )
+        )
         cases.append(("order-1 state", _order1_state(), r"^state: saved from .* of order 1"))
     else:
         cases.append(("x1 NaN", mutated(s, x1=np.array([math.nan])), r"^state\.x1"))
         cases.append(("x2 Inf", mutated(s, x2=np.array([math.inf])), r"^state\.x2"))
-        cases.append(("state-feedback state", other_state("state"),
-                      r"^state: saved from a StateFeedbackTMRAC"))
+        cases.append(
+            (
+                "state-feedback state",
+                other_state("state"),
+                r"^state: saved from a StateFeedbackTMRAC",
+            )
+        )
     return cases
 
 
@@ -265,12 +312,13 @@ def assert_refused(ctrl, twin, family, bad, match):
 def test_bad_states_are_refused_and_change_nothing(family):
     ctrl, twin = adapted(family), adapted(family)
     assert issubclass(InvalidParameterError, ValueError)
-    for name, bad, match in rejections(family):
+    for _name, bad, match in rejections(family):
         assert_refused(ctrl, twin, family, bad, match)
     # Still the same controller: it steps on exactly as its untouched twin.
     _, x = drive(adapted(family), family, np.zeros(2), 0, 600, {})
-    np.testing.assert_array_equal(drive(ctrl, family, x, 600, 900, {})[0],
-                                  drive(twin, family, x, 600, 900, {})[0])
+    np.testing.assert_array_equal(
+        drive(ctrl, family, x, 600, 900, {})[0], drive(twin, family, x, 600, 900, {})[0]
+    )
 
 
 @pytest.mark.parametrize("family", list(FAMILIES))
@@ -306,8 +354,13 @@ def test_tube_and_classical_states_do_not_mix(family):
     assert_refused(classical, classical_twin, family, other_state(family), r"^state\.tube")
     assert_refused(tube_ctrl, tube_twin, family, other_state(family, tube=None), r"^state\.tube")
     # A classical state with a band in it is refused too.
-    assert_refused(classical, classical_twin, family,
-                   mutated(other_state(family, tube=None), tube=(-1.0, 1.0)), r"^state\.tube")
+    assert_refused(
+        classical,
+        classical_twin,
+        family,
+        mutated(other_state(family, tube=None), tube=(-1.0, 1.0)),
+        r"^state\.tube",
+    )
 
 
 @pytest.mark.parametrize("bad", [(1.0,), ("low", 1.0), 3.0])

@@ -72,7 +72,7 @@ def assert_line(line, x, y):
 def assert_distinct(*arrays):
     """Guard: the arrays differ pairwise, so a swapped curve cannot pass."""
     for i, a in enumerate(arrays):
-        for b in arrays[i + 1:]:
+        for b in arrays[i + 1 :]:
             assert not np.array_equal(a, b)
 
 
@@ -108,8 +108,8 @@ def test_tube_comparison_shaded_tube(run):
     # fill_between's polygon: (t0, upper0), (t, lower) forwards, (tN, upperN),
     # (t, upper) backwards, then the closing vertex.
     assert v.shape == (2 * n + 3, 2)
-    assert_same(v[1:n + 1], np.column_stack([t, lower]))
-    assert_same(v[n + 2:2 * n + 2], np.column_stack([t, upper])[::-1])
+    assert_same(v[1 : n + 1], np.column_stack([t, lower]))
+    assert_same(v[n + 2 : 2 * n + 2], np.column_stack([t, upper])[::-1])
     assert_same(v[0], [t[0], upper[0]])
     assert_same(v[n + 1], [t[-1], upper[-1]])
 

@@ -15,8 +15,9 @@ def test_progress_callback_counts_up_to_the_total_and_changes_nothing(monkeypatc
     mk = lambda: tmrac.StateFeedbackTMRAC(ref, dt=1e-4, tube=(-1, 1), gamma_i=9.0, Q=5.0)
     calls = []
     kw = dict(r=3.0, t_final=1000.0, signals=["u"], record_every=1000)  # 1e7 steps
-    res = tmrac.simulate(plant, mk(), progress=lambda done, total: calls.append((done, total)),
-                         **kw)
+    res = tmrac.simulate(
+        plant, mk(), progress=lambda done, total: calls.append((done, total)), **kw
+    )
     quiet = tmrac.simulate(plant, mk(), **kw)
     np.testing.assert_array_equal(res.u, quiet.u)
     totals = {total for _, total in calls}
@@ -36,8 +37,9 @@ def test_result_plot_and_plot_compare_draw_the_runs():
     cmp = example1(t_final=2.0)
     fig = cmp.tube.plot(cmp.classical)
     lines = {ln.get_label(): ln for ax in fig.axes for ln in ax.get_lines()}
-    np.testing.assert_array_equal(lines["$|u|$ classical MRAC"].get_ydata(),
-                                  np.abs(cmp.classical.u))
+    np.testing.assert_array_equal(
+        lines["$|u|$ classical MRAC"].get_ydata(), np.abs(cmp.classical.u)
+    )
     assert plot.compare is plot.tube_comparison
     fig2 = example2(t_final=1.0).tube.plot()
     lines2 = {ln.get_label(): ln for ax in fig2.axes for ln in ax.get_lines()}

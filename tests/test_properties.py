@@ -76,9 +76,11 @@ def spd(draw, m, lo, hi):
 @st.composite
 def band_signal(draw, steps, moving):
     """(lo, hi) constant, or per-step arrays piecewise constant; lo <= hi, 0 not always inside."""
+
     def one():
         lo = draw(floats(-3.0, 3.0))
         return lo, lo + draw(st.sampled_from([0.0, 0.0, 1.0, 1.0, 1.0])) * draw(floats(0.0, 3.0))
+
     if not moving or draw(st.booleans()):
         return one()
     cuts = sorted(draw(st.lists(st.integers(1, steps - 1), min_size=1, max_size=4)))
@@ -146,14 +148,28 @@ def state_feedback_problem(draw, tube, fast=False, dt=DT):
         loop = np.linalg.eigvalsh(as_matrix(gamma_i, n + 1))[0] * (br @ P @ br) / abs(thr)
         gamma_i = gamma_i * draw(floats(2.0, 5.0)) / loop
     ctrl_args = dict(
-        dt=dt, tube=tube, Q=Q,
-        gamma_i=gamma_i, gamma_p=draw(spd(n + 1, 0.0, 1.0)),
-        gamma_c=draw(floats(1.0 if fast else 0.2, 3.0)), eps=abs(thr) * draw(floats(0.05, 1.0)),
-        sign=int(np.sign(thr)), theta_c0=draw(floats(-3.0, 3.0)),
+        dt=dt,
+        tube=tube,
+        Q=Q,
+        gamma_i=gamma_i,
+        gamma_p=draw(spd(n + 1, 0.0, 1.0)),
+        gamma_c=draw(floats(1.0 if fast else 0.2, 3.0)),
+        eps=abs(thr) * draw(floats(0.05, 1.0)),
+        sign=int(np.sign(thr)),
+        theta_c0=draw(floats(-3.0, 3.0)),
         theta0=draw(st.none() | arrays(float, n + 1, elements=floats(-2.0, 2.0))),
     )
-    return dict(n=n, Ar=Ar, br=br, A=A, b=b, thr=thr, thx=thx,
-                x0=draw(arrays(float, n, elements=floats(-1.0, 1.0))), ctrl=ctrl_args)
+    return dict(
+        n=n,
+        Ar=Ar,
+        br=br,
+        A=A,
+        b=b,
+        thr=thr,
+        thx=thx,
+        x0=draw(arrays(float, n, elements=floats(-1.0, 1.0))),
+        ctrl=ctrl_args,
+    )
 
 
 def run_state_feedback(p, r, t_final, band=None, **kw):
@@ -178,14 +194,24 @@ def output_feedback_problem(draw, tube, fast=False):
     D = np.r_[1.0, draw(arrays(float, n, elements=floats(-3.0, 3.0)))]
     thr = kr / kp  # θr* of Theorem 2
     ctrl_args = dict(
-        order=n, lam=lam, dt=DT, tube=tube,
+        order=n,
+        lam=lam,
+        dt=DT,
+        tube=tube,
         gamma_i=draw(spd(2 * n, 2.0 if fast else 0.5, 10.0)),
-        gamma_p=draw(spd(2 * n, 0.0, 1.0)), gamma_c=draw(floats(1.0 if fast else 0.2, 3.0)),
-        eps=abs(thr) * draw(floats(0.05, 1.0)), sign=int(np.sign(kp)),
+        gamma_p=draw(spd(2 * n, 0.0, 1.0)),
+        gamma_c=draw(floats(1.0 if fast else 0.2, 3.0)),
+        eps=abs(thr) * draw(floats(0.05, 1.0)),
+        sign=int(np.sign(kp)),
         theta_c0=draw(floats(-3.0, 3.0)),
     )
-    return dict(n=n, ref=([kr], [1.0, ar]), plant=(kp * np.atleast_1d(N), D),
-                x0=draw(arrays(float, n, elements=floats(-1.0, 1.0))), ctrl=ctrl_args)
+    return dict(
+        n=n,
+        ref=([kr], [1.0, ar]),
+        plant=(kp * np.atleast_1d(N), D),
+        x0=draw(arrays(float, n, elements=floats(-1.0, 1.0))),
+        ctrl=ctrl_args,
+    )
 
 
 def run_output_feedback(p, r, t_final, band=None, **kw):
@@ -224,8 +250,9 @@ def check_band_argmin_projection(ctrl, res, band, eps, sign):
     assert np.all(res.u[at_hi] * g[at_hi] <= tol[at_hi])
     # u = u_a + u_c, u_a = v + θ_c u_c with v = θᵀω.
     v = np.einsum("ki,ki->k", res.theta, res.omega)
-    np.testing.assert_allclose(res.ua, v + res.theta_c * res.uc, rtol=1e-9,
-                               atol=1e-9 * (1 + np.max(np.abs(v))))
+    np.testing.assert_allclose(
+        res.ua, v + res.theta_c * res.uc, rtol=1e-9, atol=1e-9 * (1 + np.max(np.abs(v)))
+    )
 
 
 def lyapunov(p, ctrl, res):
@@ -269,8 +296,9 @@ def test_state_feedback_band_argmin_projection(data):
 @given(data=st.data(), tube=st.booleans())
 def test_state_feedback_lyapunov_function_never_grows(data, tube):
     steps = int(round(T_LYAP / DT_FINE))
-    p = data.draw(state_feedback_problem(tube=(-1.0, 1.0) if tube else None, dt=DT_FINE),
-                  label="problem")
+    p = data.draw(
+        state_feedback_problem(tube=(-1.0, 1.0) if tube else None, dt=DT_FINE), label="problem"
+    )
     band = data.draw(band_signal(steps, moving=True), label="band") if tube else None
     r = data.draw(reference_input(steps, dt=DT_FINE), label="r")
     ctrl, res = run_state_feedback(p, r, T_LYAP, band=band)
@@ -292,8 +320,9 @@ def test_state_feedback_lyapunov_function_never_grows(data, tube):
 @PROFILE
 @given(data=st.data(), tube=st.booleans())
 def test_state_feedback_tracking_error_dies_out_for_constant_r(data, tube):
-    p = data.draw(state_feedback_problem(tube=(-1.0, 1.0) if tube else None, fast=True),
-                  label="problem")
+    p = data.draw(
+        state_feedback_problem(tube=(-1.0, 1.0) if tube else None, fast=True), label="problem"
+    )
     r = data.draw(reference_input(0, constant_only=True), label="r")
     band = data.draw(exciting_band(r), label="band") if tube else None
     _, res = run_state_feedback(p, r, T_CONV, band=band)
@@ -321,8 +350,9 @@ def test_output_feedback_band_argmin_projection_bounded(data):
 @PROFILE
 @given(data=st.data(), tube=st.booleans())
 def test_output_feedback_tracking_error_dies_out_for_constant_r(data, tube):
-    p = data.draw(output_feedback_problem(tube=(-1.0, 1.0) if tube else None, fast=True),
-                  label="problem")
+    p = data.draw(
+        output_feedback_problem(tube=(-1.0, 1.0) if tube else None, fast=True), label="problem"
+    )
     r = data.draw(reference_input(0, constant_only=True), label="r")
     band = data.draw(exciting_band(r), label="band") if tube else None
     _, res = run_output_feedback(p, r, T_CONV, band=band, max_abs=1e6)

@@ -9,13 +9,25 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from scipy.linalg import solve_continuous_lyapunov
-
-import tmrac
 from scipy_reference import zoh
 
+import tmrac
+
 RTOL = ATOL = 1e-9
-SIGNALS = ("x", "xr", "e", "u", "ua", "uc", "S", "theta", "theta_c", "omega",
-           "xr_lower", "xr_upper")
+SIGNALS = (
+    "x",
+    "xr",
+    "e",
+    "u",
+    "ua",
+    "uc",
+    "S",
+    "theta",
+    "theta_c",
+    "omega",
+    "xr_lower",
+    "xr_upper",
+)
 
 
 def reference_run(A, b, x0, Ar, br, h, r, d, band, Gi, Gp, gc, eps, Q, theta0, thc0, s, xr0):
@@ -47,9 +59,20 @@ def reference_run(A, b, x0, Ar, br, h, r, d, band, Gi, Gp, gc, eps, Q, theta0, t
         else:
             uc, ua = 0.0, v
         u = ua + uc
-        for name, val in (("x", x), ("xr", xr), ("e", e), ("u", u), ("ua", ua), ("uc", uc),
-                          ("S", S), ("theta", th), ("theta_c", thc), ("omega", om),
-                          ("xr_lower", xl), ("xr_upper", xu)):
+        for name, val in (
+            ("x", x),
+            ("xr", xr),
+            ("e", e),
+            ("u", u),
+            ("ua", ua),
+            ("uc", uc),
+            ("S", S),
+            ("theta", th),
+            ("theta_c", thc),
+            ("omega", om),
+            ("xr_lower", xl),
+            ("xr_upper", xu),
+        ):
             rec[name].append(np.copy(val))
         # step 4: advance the internal states, then the plant with u + d
         xr = Phr @ xr + Gar * (r[k] + uc)
@@ -89,11 +112,27 @@ def case(name):
     assert np.min(np.linalg.eigvalsh(Gp)) > -1e-12 and abs(Gp[0, 1]) > 1e-3
     h, N = 2e-3, 3000
     t = np.arange(N) * h
-    c = dict(A=A3, b=B3, x0=np.array([0.4, -0.3, 0.2]), Ar=AR3, br=BR3, h=h,
-             r=1.0 + 1.5 * np.sin(2.0 * t), d=np.zeros(N), Gi=Gi, Gp=Gp, gc=1.0, eps=0.5, Q=Q,
-             theta0=np.array([-0.5, 0.3, 0.2, 1.0]), thc0=0.2, s=1,
-             xr0=np.array([0.1, 0.0, -0.1]), band=(np.full(N, -1.0), np.full(N, 1.0)),
-             sim_band=False)
+    c = dict(
+        A=A3,
+        b=B3,
+        x0=np.array([0.4, -0.3, 0.2]),
+        Ar=AR3,
+        br=BR3,
+        h=h,
+        r=1.0 + 1.5 * np.sin(2.0 * t),
+        d=np.zeros(N),
+        Gi=Gi,
+        Gp=Gp,
+        gc=1.0,
+        eps=0.5,
+        Q=Q,
+        theta0=np.array([-0.5, 0.3, 0.2, 1.0]),
+        thc0=0.2,
+        s=1,
+        xr0=np.array([0.1, 0.0, -0.1]),
+        band=(np.full(N, -1.0), np.full(N, 1.0)),
+        sim_band=False,
+    )
     if name == "tube":
         pass
     elif name == "classical":
@@ -104,34 +143,75 @@ def case(name):
     elif name == "projection":
         c.update(gc=200.0, thc0=-0.3, xr0=np.array([1.5, -1.0, 0.5]))
     elif name == "projection_negative_sign":
-        c.update(b=-B3, s=-1, thc0=-1.7, gc=200.0, theta0=-c["theta0"],
-                 xr0=np.array([1.5, -1.0, 0.5]))
+        c.update(
+            b=-B3, s=-1, thc0=-1.7, gc=200.0, theta0=-c["theta0"], xr0=np.array([1.5, -1.0, 0.5])
+        )
     elif name == "moving_band":
-        c.update(band=(-1.0 - 0.5 * np.sin(1.3 * t), 0.5 + 0.8 * np.cos(0.7 * t)),
-                 d=0.3 * np.sin(5.0 * t), sim_band=True)
+        c.update(
+            band=(-1.0 - 0.5 * np.sin(1.3 * t), 0.5 + 0.8 * np.cos(0.7 * t)),
+            d=0.3 * np.sin(5.0 * t),
+            sim_band=True,
+        )
     else:
         raise ValueError(name)
     return c
 
 
-CASES = ["tube", "classical", "negative_sign", "projection", "projection_negative_sign",
-         "moving_band"]
+CASES = [
+    "tube",
+    "classical",
+    "negative_sign",
+    "projection",
+    "projection_negative_sign",
+    "moving_band",
+]
 
 
 def run_both(c):
     ctrl = tmrac.StateFeedbackTMRAC(
-        tmrac.ReferenceModel(A=c["Ar"], b=c["br"]), dt=c["h"],
+        tmrac.ReferenceModel(A=c["Ar"], b=c["br"]),
+        dt=c["h"],
         tube=None if c["band"] is None else (-1.0, 1.0),
-        gamma_i=c["Gi"], gamma_p=c["Gp"], gamma_c=c["gc"], eps=c["eps"], Q=c["Q"],
-        theta0=c["theta0"], sign=c["s"], xr0=c["xr0"],
-        **({} if c["thc0"] == 0.0 else {"theta_c0": c["thc0"]}))
+        gamma_i=c["Gi"],
+        gamma_p=c["Gp"],
+        gamma_c=c["gc"],
+        eps=c["eps"],
+        Q=c["Q"],
+        theta0=c["theta0"],
+        sign=c["s"],
+        xr0=c["xr0"],
+        **({} if c["thc0"] == 0.0 else {"theta_c0": c["thc0"]}),
+    )
     plant = tmrac.LinearPlant(A=c["A"], b=c["b"], x0=c["x0"])
     N = len(c["r"])
-    res = tmrac.simulate(plant, ctrl, r=c["r"], t_final=N * c["h"], d=c["d"],
-                         tube=c["band"] if c["sim_band"] else None)
-    ref, final = reference_run(c["A"], c["b"], c["x0"], c["Ar"], c["br"], c["h"], c["r"], c["d"],
-                               c["band"], c["Gi"], c["Gp"], c["gc"], c["eps"], c["Q"],
-                               c["theta0"], c["thc0"], c["s"], c["xr0"])
+    res = tmrac.simulate(
+        plant,
+        ctrl,
+        r=c["r"],
+        t_final=N * c["h"],
+        d=c["d"],
+        tube=c["band"] if c["sim_band"] else None,
+    )
+    ref, final = reference_run(
+        c["A"],
+        c["b"],
+        c["x0"],
+        c["Ar"],
+        c["br"],
+        c["h"],
+        c["r"],
+        c["d"],
+        c["band"],
+        c["Gi"],
+        c["Gp"],
+        c["gc"],
+        c["eps"],
+        c["Q"],
+        c["theta0"],
+        c["thc0"],
+        c["s"],
+        c["xr0"],
+    )
     return ctrl, res, ref, final
 
 

@@ -21,8 +21,11 @@ def run(request):
 @pytest.mark.parametrize("how", ["pickle", "deepcopy", "copy"])
 def test_copies_are_read_only_and_equal(run, how):
     res = type(run)._of_run(*_parts(run))  # a fresh record, nothing read yet
-    clone = {"pickle": lambda r: pickle.loads(pickle.dumps(r)), "deepcopy": copy.deepcopy,
-             "copy": copy.copy}[how](res)
+    clone = {
+        "pickle": lambda r: pickle.loads(pickle.dumps(r)),
+        "deepcopy": copy.deepcopy,
+        "copy": copy.copy,
+    }[how](res)
     assert type(clone) is type(run)
     for name, value in vars(clone).items():
         assert not isinstance(value, simulation._Once), name
@@ -35,10 +38,13 @@ def _parts(res):
     """(common, signals) as simulate hands them to _of_run, every value pending."""
     values = {k: getattr(res, k) for k in vars(res) if k != "meta"}
     lock = threading.RLock()
-    values.update({k: simulation._Once(lambda v=values[k]: np.array(v), lock)
-                   for k in type(res)._PENDING})
-    common = {k: values.pop(k) for k in ("t", "r", "d", "uc_lower", "uc_upper", "dt", "tube",
-                                         "record_every")}
+    values.update(
+        {k: simulation._Once(lambda v=values[k]: np.array(v), lock) for k in type(res)._PENDING}
+    )
+    common = {
+        k: values.pop(k)
+        for k in ("t", "r", "d", "uc_lower", "uc_upper", "dt", "tube", "record_every")
+    }
     return common, values
 
 
@@ -58,10 +64,17 @@ def state_feedback(**kw):
 RUNS = {
     "tube": lambda: tmrac.simulate(*state_feedback(tube=(-1.0, 1.0)), r=1.0, t_final=0.1),
     "classical": lambda: tmrac.simulate(*state_feedback(tube=None), r=1.0, t_final=0.1),
-    "band and d": lambda: tmrac.simulate(*state_feedback(tube=(-1.0, 1.0)), r=1.0, d=0.2,
-                                         t_final=0.1, tube=(-0.5, 0.5), record_every=3),
-    "signals": lambda: tmrac.simulate(*state_feedback(tube=(-1.0, 1.0)), r=1.0, t_final=0.1,
-                                      signals=("e", "xr_upper")),
+    "band and d": lambda: tmrac.simulate(
+        *state_feedback(tube=(-1.0, 1.0)),
+        r=1.0,
+        d=0.2,
+        t_final=0.1,
+        tube=(-0.5, 0.5),
+        record_every=3,
+    ),
+    "signals": lambda: tmrac.simulate(
+        *state_feedback(tube=(-1.0, 1.0)), r=1.0, t_final=0.1, signals=("e", "xr_upper")
+    ),
     "output": lambda: example2(t_final=0.1).tube,
 }
 

@@ -28,13 +28,15 @@ ROHRS_TUBE = {"classical": None, "tube": (-0.5, 0.5)}
 
 def rohrs_plant():
     return tmrac.LinearPlant.from_transfer_function(
-        [2.0], [1.0, 1.0], unmodelled=([-1.0, -30.0, 0.0], [1.0, 30.0, 229.0]))
+        [2.0], [1.0, 1.0], unmodelled=([-1.0, -30.0, 0.0], [1.0, 30.0, 229.0])
+    )
 
 
 def rohrs_controller(tube, **robust):
     ref = tmrac.ReferenceModel.from_transfer_function([3.0], [1.0, 3.0])
-    return tmrac.OutputFeedbackTMRAC(ref, order=1, lam=None, dt=1e-3, gamma_i=1.0,
-                                     gamma_p=0.0, tube=ROHRS_TUBE[tube], **robust)
+    return tmrac.OutputFeedbackTMRAC(
+        ref, order=1, lam=None, dt=1e-3, gamma_i=1.0, gamma_p=0.0, tube=ROHRS_TUBE[tube], **robust
+    )
 
 
 def rohrs_r(t):
@@ -55,8 +57,9 @@ def test_rohrs_diverges_without_robust_terms(tube):
     """The plain law: |u| leaves 1e6 after a long, slow build-up (measured: step 31626
     classical, 38462 tube, i.e. 31.6 s / 38.5 s at dt = 1e-3)."""
     with pytest.raises(tmrac.SimulationError) as info:
-        tmrac.simulate(rohrs_plant(), rohrs_controller(tube), rohrs_r, 100.0, max_abs=1e6,
-                       signals=("u",))
+        tmrac.simulate(
+            rohrs_plant(), rohrs_controller(tube), rohrs_r, 100.0, max_abs=1e6, signals=("u",)
+        )
     step = int(re.match(r"step (\d+):", str(info.value)).group(1))
     # not an immediate blow-up: the instability needs tens of seconds to develop
     assert 20_000 <= step <= 60_000, step
@@ -79,20 +82,32 @@ ROHRS_BOUNDS = {
 @pytest.mark.parametrize("term", list(ROHRS_BOUNDS))
 def test_rohrs_bounded_with_robust_term(term, tube):
     robust, bound = ROHRS_BOUNDS[term]
-    res = tmrac.simulate(rohrs_plant(), rohrs_controller(tube, **robust), rohrs_r, 1000.0,
-                         max_abs=1e6, record_every=100, signals=("theta", "u", "e"))
+    res = tmrac.simulate(
+        rohrs_plant(),
+        rohrs_controller(tube, **robust),
+        rohrs_r,
+        1000.0,
+        max_abs=1e6,
+        record_every=100,
+        signals=("theta", "u", "e"),
+    )
     assert res.n_steps == 10_000  # 10^6 steps, every 100th kept
-    signals = {"theta": np.linalg.norm(res.theta, axis=1) if term == "projection"
-               else np.abs(res.theta).max(axis=1),
-               "u": np.abs(res.u), "e": np.abs(res.e)}
+    signals = {
+        "theta": np.linalg.norm(res.theta, axis=1)
+        if term == "projection"
+        else np.abs(res.theta).max(axis=1),
+        "u": np.abs(res.u),
+        "e": np.abs(res.e),
+    }
     split = int(0.9 * res.n_steps)
     for name, s in signals.items():
         assert np.all(np.isfinite(s)), name
         assert s.max() <= bound[name], f"{term}/{tube}: max {name} = {s.max()}"
         # no slow drift: the last 100 s reach no higher than the first 900 s did (within
         # 0.1 %, for the sampling of a periodic steady state by every 100th step)
-        assert s[split:].max() <= 1.001 * s[:split].max(), \
+        assert s[split:].max() <= 1.001 * s[:split].max(), (
             f"{term}/{tube}: {name} drifts: {s[split:].max()} > {s[:split].max()}"
+        )
     # non-trivial: r at 16.1 rad/s excites Delta_m, the tracking error is not small
     assert np.abs(res.e).max() > 0.3
 
@@ -101,10 +116,10 @@ def test_rohrs_bounded_with_robust_term(term, tube):
 # (b) a constant input disturbance, Example 1
 # --------------------------------------------------------------------------------------
 
+
 def example1_controller(**kw):
     ref = tmrac.ReferenceModel(A=[[-5.0]], b=[2.0])
-    args = dict(dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, gamma_c=1.0, eps=0.5,
-                Q=5.0)
+    args = dict(dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, gamma_c=1.0, eps=0.5, Q=5.0)
     args.update(kw)
     return tmrac.StateFeedbackTMRAC(ref, **args)
 
@@ -169,8 +184,7 @@ def saturated():
         runs = {}
         for hedge in (True, False):
             ctrl = example1_controller(u_max=U_MAX, hedge=hedge)
-            runs[hedge] = (ctrl, tmrac.simulate(example1_plant(), ctrl, r, T_SAT,
-                                                max_abs=1e3))
+            runs[hedge] = (ctrl, tmrac.simulate(example1_plant(), ctrl, r, T_SAT, max_abs=1e3))
         out[r] = (free, runs)
     return out
 
@@ -217,8 +231,10 @@ def test_saturation_hedge_versus_no_hedge(saturated, r):
     assert peak["hedge"] < 0.85 * peak["plain"], peak
     cmd = {k: np.abs(v.ua + v.uc).max() for k, v in (("hedge", hedged), ("plain", plain))}
     assert cmd["hedge"] < 0.8 * cmd["plain"], cmd
-    n_sat = {k: int(np.sum(np.abs(v.ua + v.uc) > U_MAX))
-             for k, v in (("hedge", hedged), ("plain", plain))}
+    n_sat = {
+        k: int(np.sum(np.abs(v.ua + v.uc) > U_MAX))
+        for k, v in (("hedge", hedged), ("plain", plain))
+    }
     assert n_sat["hedge"] < n_sat["plain"], n_sat
     # hedging moved the reference model: x_r departs from the unhedged one of the plain run
     assert np.abs(hedged.xr - plain.xr).max() > 1e-2
@@ -235,11 +251,16 @@ def test_saturation_classical_mrac_winds_up_without_hedge():
     free = tmrac.simulate(example1_plant(), example1_controller(tube=None), 3.0, T_SAT)
     assert np.abs(free.u).max() > U_MAX + 1.0  # 7.84 unconstrained
     with pytest.raises(tmrac.SimulationError):
-        tmrac.simulate(example1_plant(), example1_controller(tube=None, u_max=U_MAX,
-                                                             hedge=False),
-                       3.0, T_SAT, max_abs=1e2)
-    res = tmrac.simulate(example1_plant(), example1_controller(tube=None, u_max=U_MAX), 3.0,
-                         T_SAT, max_abs=1e2)
+        tmrac.simulate(
+            example1_plant(),
+            example1_controller(tube=None, u_max=U_MAX, hedge=False),
+            3.0,
+            T_SAT,
+            max_abs=1e2,
+        )
+    res = tmrac.simulate(
+        example1_plant(), example1_controller(tube=None, u_max=U_MAX), 3.0, T_SAT, max_abs=1e2
+    )
     assert np.abs(res.u).max() <= U_MAX
     assert np.sum(np.abs(res.ua) > U_MAX) > 100
     assert np.abs(res.x[:, 0]).max() < 1.75

@@ -29,17 +29,38 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.linalg import solve_continuous_lyapunov
 from scipy.signal import tf2ss
-
-import tmrac
 from scipy_reference import zoh
 
+import tmrac
+
 RTOL = ATOL = 1e-9
-SF_SIGNALS = ("x", "xr", "e", "u", "ua", "uc", "S", "theta", "theta_c", "omega",
-              "xr_lower", "xr_upper")
-OF_SIGNALS = ("y", "yr", "e", "yr_lower", "yr_upper", "u", "ua", "uc", "omega", "theta",
-              "theta_c")
-ROBUST_KEYS = ("parametrization", "sigma", "sigma0", "M0", "nu", "dead_zone", "theta_max",
-               "theta_box", "u_max", "hedge")
+SF_SIGNALS = (
+    "x",
+    "xr",
+    "e",
+    "u",
+    "ua",
+    "uc",
+    "S",
+    "theta",
+    "theta_c",
+    "omega",
+    "xr_lower",
+    "xr_upper",
+)
+OF_SIGNALS = ("y", "yr", "e", "yr_lower", "yr_upper", "u", "ua", "uc", "omega", "theta", "theta_c")
+ROBUST_KEYS = (
+    "parametrization",
+    "sigma",
+    "sigma0",
+    "M0",
+    "nu",
+    "dead_zone",
+    "theta_max",
+    "theta_box",
+    "u_max",
+    "hedge",
+)
 
 
 # --------------------------------------------------------------------------------------
@@ -68,19 +89,52 @@ def switching_sigma(norm, sigma0, M0):
 class Adaptation:
     """theta, u_c, u_a, u, the hedge and the updates of theta_I and theta_c (SPEC §5 + robust)."""
 
-    def __init__(self, m, h, tube, Gi, Gp, gc, eps, s, theta0, thc0, parametrization=1,
-                 sigma=0.0, sigma0=0.0, M0=0.0, nu=0.0, dead_zone=0.0, theta_max=math.inf,
-                 theta_box=None, u_max=math.inf, hedge=True):
+    def __init__(
+        self,
+        m,
+        h,
+        tube,
+        Gi,
+        Gp,
+        gc,
+        eps,
+        s,
+        theta0,
+        thc0,
+        parametrization=1,
+        sigma=0.0,
+        sigma0=0.0,
+        M0=0.0,
+        nu=0.0,
+        dead_zone=0.0,
+        theta_max=math.inf,
+        theta_box=None,
+        u_max=math.inf,
+        hedge=True,
+    ):
         self.h, self.tube, self.Gi, self.Gp, self.gc, self.eps, self.s = h, tube, Gi, Gp, gc, eps, s
         self.param = parametrization
         self.sigma, self.sigma0, self.M0, self.nu, self.g0 = sigma, sigma0, M0, nu, dead_zone
         self.theta_max, self.u_max, self.hedge_on = theta_max, u_max, hedge
-        self.box = None if theta_box is None else (np.broadcast_to(theta_box[0], (m,)),
-                                                   np.broadcast_to(theta_box[1], (m,)))
+        self.box = (
+            None
+            if theta_box is None
+            else (np.broadcast_to(theta_box[0], (m,)), np.broadcast_to(theta_box[1], (m,)))
+        )
         self.thI = np.array(theta0, float)
         self.thc = self.proj(thc0)
-        self.stats = dict(regime=[0, 0, 0], inside=0, outside=0, ball=0, box=0, saturated=0,
-                          hedged=0, thc_clipped=0, r_gain=0, r_gain_clipped=0)
+        self.stats = dict(
+            regime=[0, 0, 0],
+            inside=0,
+            outside=0,
+            ball=0,
+            box=0,
+            saturated=0,
+            hedged=0,
+            thc_clipped=0,
+            r_gain=0,
+            r_gain_clipped=0,
+        )
 
     def proj(self, th):
         return max(th, self.eps - 1.0) if self.s > 0 else min(th, -1.0 - self.eps)
@@ -116,8 +170,9 @@ class Adaptation:
                 hk = (u - ucmd) / thr
                 self.stats["hedged"] += 1
         self._last = (S, Sd, eta, uc)
-        return dict(S=S, eta=eta, theta=th, theta_c=thc, v=v, uc=uc, ua=ua, u_command=ucmd,
-                    u=u, hedge=hk)
+        return dict(
+            S=S, eta=eta, theta=th, theta_c=thc, v=v, uc=uc, ua=ua, u_command=ucmd, u=u, hedge=hk
+        )
 
     def advance(self):
         S, Sd, eta, uc = self._last
@@ -150,8 +205,19 @@ def sf_reference(c):
     P = solve_continuous_lyapunov(c["Ar"].T, -c["Q"])
     Pb = P @ c["br"]
     n = len(c["br"])
-    ad = Adaptation(n + 1, h, c["tube"] is not None, c["Gi"], c["Gp"], c["gc"], c["eps"], c["s"],
-                    c["theta0"], c["thc0"], **c["robust"])
+    ad = Adaptation(
+        n + 1,
+        h,
+        c["tube"] is not None,
+        c["Gi"],
+        c["Gp"],
+        c["gc"],
+        c["eps"],
+        c["s"],
+        c["theta0"],
+        c["thc0"],
+        **c["robust"],
+    )
     lo, hi = c["tube"] if c["tube"] is not None else (0.0, 0.0)
     x, xr, xl, xu = c["x0"].copy(), c["xr0"].copy(), c["xr0"].copy(), c["xr0"].copy()
     rec = {k: [] for k in SF_SIGNALS + ("u_command", "hedge", "theta_i_norm")}
@@ -159,8 +225,9 @@ def sf_reference(c):
         e = x - xr
         om = np.r_[x, r[k]]
         sig = ad.compute(om, e @ Pb, lo, hi)
-        sig.update(x=x, xr=xr, e=e, omega=om, xr_lower=xl, xr_upper=xu,
-                   theta_i_norm=np.linalg.norm(ad.thI))
+        sig.update(
+            x=x, xr=xr, e=e, omega=om, xr_lower=xl, xr_upper=xu, theta_i_norm=np.linalg.norm(ad.thI)
+        )
         for name in rec:
             rec[name].append(np.copy(sig[name]))
         xr = Phr @ xr + Gar * (r[k] + sig["uc"] + sig["hedge"])
@@ -217,8 +284,19 @@ def of_reference(c):
     n = len(c["den"]) - 1
     f1 = FilterBank(c["lam"], h) if n > 1 else None
     f2 = FilterBank(c["lam"], h) if n > 1 else None
-    ad = Adaptation(2 * n, h, c["tube"] is not None, c["Gi"], c["Gp"], c["gc"], c["eps"], c["s"],
-                    np.zeros(2 * n), 0.0, **c["robust"])
+    ad = Adaptation(
+        2 * n,
+        h,
+        c["tube"] is not None,
+        c["Gi"],
+        c["Gp"],
+        c["gc"],
+        c["eps"],
+        c["s"],
+        np.zeros(2 * n),
+        0.0,
+        **c["robust"],
+    )
     lo, hi = c["tube"] if c["tube"] is not None else (0.0, 0.0)
     x = np.zeros(len(b))
     xr, xl, xu = np.zeros(len(br)), np.zeros(len(br)), np.zeros(len(br))
@@ -228,8 +306,15 @@ def of_reference(c):
         e = y - yr
         om = np.r_[y, f1.output() if f1 else [], f2.output() if f2 else [], r[k]]
         sig = ad.compute(om, e, lo, hi)
-        sig.update(y=y, yr=yr, e=e, omega=om, yr_lower=cr @ xl, yr_upper=cr @ xu,
-                   theta_i_norm=np.linalg.norm(ad.thI))
+        sig.update(
+            y=y,
+            yr=yr,
+            e=e,
+            omega=om,
+            yr_lower=cr @ xl,
+            yr_upper=cr @ xu,
+            theta_i_norm=np.linalg.norm(ad.thI),
+        )
         for name in rec:
             rec[name].append(np.copy(sig[name]))
         xr = Phr @ xr + Gar * (r[k] + sig["uc"] + sig["hedge"])
@@ -248,6 +333,7 @@ def of_reference(c):
 # --------------------------------------------------------------------------------------
 # cases
 # --------------------------------------------------------------------------------------
+
 
 def spd(rng, n, scale, rank=None):
     M = rng.normal(size=(n, rank or n))
@@ -279,11 +365,23 @@ SF_CASES = {
     "saturation_hedge_parametrization_2": dict(robust=dict(parametrization=2, u_max=5.0)),
     "saturation_hedge_classical": dict(robust=dict(u_max=5.0), tube=None),
     "saturation_hedge_negative_sign": dict(robust=dict(u_max=5.0), negative=True),
-    "saturation_hedge_classical_negative_sign": dict(robust=dict(u_max=5.0), tube=None,
-                                                     negative=True),
-    "combination": dict(robust=dict(sigma=0.1, sigma0=1.0, M0=0.6, nu=0.5, dead_zone=0.05,
-                                    theta_max=1.5, theta_box=(-1.2, 1.2), u_max=5.0,
-                                    hedge=True), d=True),
+    "saturation_hedge_classical_negative_sign": dict(
+        robust=dict(u_max=5.0), tube=None, negative=True
+    ),
+    "combination": dict(
+        robust=dict(
+            sigma=0.1,
+            sigma0=1.0,
+            M0=0.6,
+            nu=0.5,
+            dead_zone=0.05,
+            theta_max=1.5,
+            theta_box=(-1.2, 1.2),
+            u_max=5.0,
+            hedge=True,
+        ),
+        d=True,
+    ),
 }
 
 
@@ -291,11 +389,27 @@ def sf_case(name):
     rng = np.random.default_rng(4321)
     h, N = 2e-3, 3000
     t = np.arange(N) * h
-    c = dict(A=A2, b=B2, x0=np.array([0.3, -0.2]), Ar=AR2, br=BR2, h=h, N=N,
-             r=1.0 + 1.5 * np.sin(2.0 * t) + 0.8 * np.sign(np.sin(0.9 * t)), d=np.zeros(N),
-             Gi=spd(rng, 3, 3.0), Gp=spd(rng, 3, 0.3, rank=2), gc=2.0, eps=0.5,
-             Q=spd(rng, 2, 2.0), theta0=np.array([-0.2, 0.1, 0.3]), thc0=0.1, s=1,
-             xr0=np.array([0.1, 0.0]), tube=(-1.0, 1.0))
+    c = dict(
+        A=A2,
+        b=B2,
+        x0=np.array([0.3, -0.2]),
+        Ar=AR2,
+        br=BR2,
+        h=h,
+        N=N,
+        r=1.0 + 1.5 * np.sin(2.0 * t) + 0.8 * np.sign(np.sin(0.9 * t)),
+        d=np.zeros(N),
+        Gi=spd(rng, 3, 3.0),
+        Gp=spd(rng, 3, 0.3, rank=2),
+        gc=2.0,
+        eps=0.5,
+        Q=spd(rng, 2, 2.0),
+        theta0=np.array([-0.2, 0.1, 0.3]),
+        thc0=0.1,
+        s=1,
+        xr0=np.array([0.1, 0.0]),
+        tube=(-1.0, 1.0),
+    )
     spec = SF_CASES[name]
     c["robust"] = dict(spec["robust"])
     if "tube" in spec:
@@ -311,29 +425,63 @@ def sf_case(name):
 
 def sf_run(c):
     ctrl = tmrac.StateFeedbackTMRAC(
-        tmrac.ReferenceModel(A=c["Ar"], b=c["br"]), dt=c["h"], tube=c["tube"],
-        gamma_i=c["Gi"], gamma_p=c["Gp"], gamma_c=c["gc"], eps=c["eps"], Q=c["Q"],
-        theta0=c["theta0"], theta_c0=c["thc0"], sign=c["s"], xr0=c["xr0"], **c["robust"])
+        tmrac.ReferenceModel(A=c["Ar"], b=c["br"]),
+        dt=c["h"],
+        tube=c["tube"],
+        gamma_i=c["Gi"],
+        gamma_p=c["Gp"],
+        gamma_c=c["gc"],
+        eps=c["eps"],
+        Q=c["Q"],
+        theta0=c["theta0"],
+        theta_c0=c["thc0"],
+        sign=c["s"],
+        xr0=c["xr0"],
+        **c["robust"],
+    )
     plant = tmrac.LinearPlant(A=c["A"], b=c["b"], x0=c["x0"])
     res = tmrac.simulate(plant, ctrl, r=c["r"], t_final=c["N"] * c["h"], d=c["d"])
     return ctrl, res
 
 
 # Example 2 (SPEC §7), and the Rohrs plant (order 1, unmodelled dynamics) for the product path
-EX2 = dict(num=[1.0, 3.0], den=[1.0, 3.0, -10.0], num_r=[1.0], den_r=[1.0, 1.0], lam=[1.0, 2.0],
-           Gi=5.0 * np.eye(4), Gp=0.5 * np.eye(4), gc=1.0, eps=0.5, s=1, h=1e-3, N=6000,
-           tube=(-1.0, 1.0))
+EX2 = dict(
+    num=[1.0, 3.0],
+    den=[1.0, 3.0, -10.0],
+    num_r=[1.0],
+    den_r=[1.0, 1.0],
+    lam=[1.0, 2.0],
+    Gi=5.0 * np.eye(4),
+    Gp=0.5 * np.eye(4),
+    gc=1.0,
+    eps=0.5,
+    s=1,
+    h=1e-3,
+    N=6000,
+    tube=(-1.0, 1.0),
+)
 OF_CASES = {
-    "ex2_sigma_deadzone_saturation_hedge": dict(robust=dict(sigma=0.2, dead_zone=0.02,
-                                                            u_max=7.5, hedge=True)),
-    "ex2_sigma_deadzone_saturation_no_hedge": dict(robust=dict(sigma=0.2, dead_zone=0.02,
-                                                               u_max=7.5, hedge=False)),
+    "ex2_sigma_deadzone_saturation_hedge": dict(
+        robust=dict(sigma=0.2, dead_zone=0.02, u_max=7.5, hedge=True)
+    ),
+    "ex2_sigma_deadzone_saturation_no_hedge": dict(
+        robust=dict(sigma=0.2, dead_zone=0.02, u_max=7.5, hedge=False)
+    ),
     "ex2_switching_emod_ball_box_param2": dict(
-        robust=dict(parametrization=2, sigma0=1.0, M0=0.5, nu=0.5, theta_max=1.2,
-                    theta_box=(-0.8, 0.8), u_max=7.5)),
+        robust=dict(
+            parametrization=2,
+            sigma0=1.0,
+            M0=0.5,
+            nu=0.5,
+            theta_max=1.2,
+            theta_box=(-0.8, 0.8),
+            u_max=7.5,
+        )
+    ),
     "ex2_classical_sigma_saturation_hedge": dict(robust=dict(sigma=0.2, u_max=5.5), tube=None),
-    "rohrs_sigma_deadzone_saturation": dict(robust=dict(sigma=0.2, u_max=0.4, dead_zone=0.01),
-                                            rohrs=True, tube=None),
+    "rohrs_sigma_deadzone_saturation": dict(
+        robust=dict(sigma=0.2, u_max=0.4, dead_zone=0.01), rohrs=True, tube=None
+    ),
 }
 
 
@@ -341,9 +489,18 @@ def of_case(name):
     spec = OF_CASES[name]
     c = dict(EX2)
     if spec.get("rohrs"):
-        c.update(num=[2.0], den=[1.0, 1.0], unmodelled=([-1.0, -30.0, 0.0], [1.0, 30.0, 229.0]),
-                 num_r=[3.0], den_r=[1.0, 3.0], lam=None, Gi=np.eye(2), Gp=np.zeros((2, 2)),
-                 tube=(-0.5, 0.5), N=5000)
+        c.update(
+            num=[2.0],
+            den=[1.0, 1.0],
+            unmodelled=([-1.0, -30.0, 0.0], [1.0, 30.0, 229.0]),
+            num_r=[3.0],
+            den_r=[1.0, 3.0],
+            lam=None,
+            Gi=np.eye(2),
+            Gp=np.zeros((2, 2)),
+            tube=(-0.5, 0.5),
+            N=5000,
+        )
     c["robust"] = dict(spec["robust"])
     if "tube" in spec:
         c["tube"] = spec["tube"]
@@ -359,11 +516,21 @@ def of_case(name):
 def of_run(c):
     n = len(c["den"]) - 1
     ctrl = tmrac.OutputFeedbackTMRAC(
-        tmrac.ReferenceModel.from_transfer_function(c["num_r"], c["den_r"]), order=n,
-        lam=c["lam"], dt=c["h"], tube=c["tube"], gamma_i=c["Gi"], gamma_p=c["Gp"],
-        gamma_c=c["gc"], eps=c["eps"], sign=c["s"], **c["robust"])
-    plant = tmrac.LinearPlant.from_transfer_function(c["num"], c["den"],
-                                                     unmodelled=c.get("unmodelled"))
+        tmrac.ReferenceModel.from_transfer_function(c["num_r"], c["den_r"]),
+        order=n,
+        lam=c["lam"],
+        dt=c["h"],
+        tube=c["tube"],
+        gamma_i=c["Gi"],
+        gamma_p=c["Gp"],
+        gamma_c=c["gc"],
+        eps=c["eps"],
+        sign=c["s"],
+        **c["robust"],
+    )
+    plant = tmrac.LinearPlant.from_transfer_function(
+        c["num"], c["den"], unmodelled=c.get("unmodelled")
+    )
     res = tmrac.simulate(plant, ctrl, r=c["r"], t_final=c["N"] * c["h"], d=c["d"])
     return ctrl, res
 
@@ -371,6 +538,7 @@ def of_run(c):
 # --------------------------------------------------------------------------------------
 # tests
 # --------------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module", params=list(SF_CASES))
 def sf(request):
@@ -417,8 +585,9 @@ def test_output_feedback_signals_match_reference(of):
         assert_allclose(got, ref[key], rtol=RTOL, atol=ATOL, err_msg=f"{name}: {key}")
     assert_allclose(res.ua + res.uc, ref["u_command"], rtol=RTOL, atol=ATOL)
     # x is the state of tmrac's own realisation (of W_o (1 + Delta_m) if given): y = c^T x
-    plant = tmrac.LinearPlant.from_transfer_function(c["num"], c["den"],
-                                                     unmodelled=c.get("unmodelled"))
+    plant = tmrac.LinearPlant.from_transfer_function(
+        c["num"], c["den"], unmodelled=c.get("unmodelled")
+    )
     assert_allclose(res.x @ plant.c, res.y, rtol=1e-12, atol=1e-12)
     assert_allclose(ctrl.theta_i_state, final["theta_i"], rtol=RTOL, atol=ATOL)
     assert_allclose(ctrl.theta_c_state, final["theta_c"], rtol=RTOL, atol=ATOL)
@@ -438,8 +607,9 @@ def check_features(name, c, ctrl, res, ref, stats):
     assert ctrl.u_max == u_max
     if rob.get("sigma0", 0.0) > 0.0:
         low, mid, high = stats["regime"]
-        assert low > 10 and mid > 10 and high > 10, \
+        assert low > 10 and mid > 10 and high > 10, (
             f"switching sigma: steps per regime {stats['regime']}"
+        )
     if rob.get("dead_zone", 0.0) > 0.0:
         assert stats["inside"] > 10 and stats["outside"] > 10, stats
         inside = np.abs(ref["S" if "S" in ref else "e"]) <= rob["dead_zone"]
@@ -506,8 +676,11 @@ def test_state_feedback_case_features(sf):
         assert res.theta_c[0] == c["thc0"]
     if name.endswith("negative_sign"):
         assert ctrl.sign == -1
-    if name in ("saturation_hedge_parametrization_2", "saturation_hedge_classical",
-                "saturation_hedge_classical_negative_sign"):
+    if name in (
+        "saturation_hedge_parametrization_2",
+        "saturation_hedge_classical",
+        "saturation_hedge_classical_negative_sign",
+    ):
         # theta_r^ = s max(s theta_r, eps) took both branches: the clip and the r-gain itself
         assert stats["r_gain"] > 10 and stats["r_gain_clipped"] > 10, stats
 

@@ -17,8 +17,10 @@ def ctrl(**kw):
 
 def plants(n=6, seed=0):
     rng = np.random.default_rng(seed)
-    return [tmrac.LinearPlant([[a]], [b]) for a, b in zip(rng.uniform(0.5, 1.5, n),
-                                                           rng.uniform(0.3, 0.8, n))]
+    return [
+        tmrac.LinearPlant([[a]], [b])
+        for a, b in zip(rng.uniform(0.5, 1.5, n), rng.uniform(0.3, 0.8, n))
+    ]
 
 
 @pytest.mark.parametrize("n_threads", [1, 2, 0])
@@ -28,8 +30,9 @@ def test_cases_equal_simulate_one_by_one(n_threads):
     t = np.arange(steps) * 1e-3
     R = np.stack([np.full(steps, 3.0 - k) for k in range(len(ps))])  # one row per case
     ctrls = [ctrl(gamma_i=3.0 + k) for k in range(len(ps))]
-    batch = tmrac.simulate_many(ps, ctrls, r=R, t_final=3.0, n_threads=n_threads,
-                                signals=("u", "e", "theta", "uc"))
+    batch = tmrac.simulate_many(
+        ps, ctrls, r=R, t_final=3.0, n_threads=n_threads, signals=("u", "e", "theta", "uc")
+    )
     assert batch.u.shape == (6, steps) and batch.theta.shape == (6, steps, 2)
     np.testing.assert_array_equal(batch.t, t)
     for k, p in enumerate(ps):
@@ -40,7 +43,7 @@ def test_cases_equal_simulate_one_by_one(n_threads):
         assert batch.effort[k] == pytest.approx(one.effort(), rel=1e-12)
         assert batch.peak_abs_u[k] == np.max(np.abs(one.u))
         assert batch.final_abs_e[k] == pytest.approx(np.linalg.norm(one.e[-1]), rel=1e-12)
-        assert batch.rms_e[k] == pytest.approx(np.sqrt(np.mean(np.sum(one.e ** 2, 1))), rel=1e-12)
+        assert batch.rms_e[k] == pytest.approx(np.sqrt(np.mean(np.sum(one.e**2, 1))), rel=1e-12)
     # The controllers are left in their final state, as by simulate.
     np.testing.assert_array_equal(ctrls[0].u, batch.u[0, -1])
 
@@ -48,12 +51,19 @@ def test_cases_equal_simulate_one_by_one(n_threads):
 def test_one_controller_is_cloned_and_shared_signals_broadcast():
     ps = plants(4, seed=1)
     c = ctrl()
-    batch = tmrac.simulate_many(ps, c, r=lambda t: 3.0 * np.sign(np.sin(t) + 1e-9),
-                                t_final=2.0, d=0.1, signals=())
+    batch = tmrac.simulate_many(
+        ps, c, r=lambda t: 3.0 * np.sign(np.sin(t) + 1e-9), t_final=2.0, d=0.1, signals=()
+    )
     assert batch.signals == {} and batch.effort.shape == (4,)
     for k, p in enumerate(ps):
-        one = tmrac.simulate(p, ctrl(), r=lambda t: 3.0 * np.sign(np.sin(t) + 1e-9),
-                             t_final=2.0, d=0.1, signals=["u"])
+        one = tmrac.simulate(
+            p,
+            ctrl(),
+            r=lambda t: 3.0 * np.sign(np.sin(t) + 1e-9),
+            t_final=2.0,
+            d=0.1,
+            signals=["u"],
+        )
         assert batch.effort[k] == pytest.approx(one.effort(), rel=1e-12)
     with pytest.raises(AttributeError, match="signals recorded"):
         batch.u
@@ -62,11 +72,19 @@ def test_one_controller_is_cloned_and_shared_signals_broadcast():
 def test_output_feedback_and_per_case_band():
     ref = tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0])
     plant = tmrac.LinearPlant.from_transfer_function([1.0, 3.0], [1.0, 3.0, -10.0])
-    mk = lambda: tmrac.OutputFeedbackTMRAC(ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1, 1),
-                                           gamma_i=5.0, gamma_p=0.5)
+    mk = lambda: tmrac.OutputFeedbackTMRAC(
+        ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1, 1), gamma_i=5.0, gamma_p=0.5
+    )
     lo = np.stack([np.full(2000, -a) for a in (0.5, 1.0, 2.0)])
-    batch = tmrac.simulate_many(plant, [mk(), mk(), mk()], r=-2.0, t_final=2.0,
-                                tube=(lo, 1.0), signals=("y", "uc"), n_threads=2)
+    batch = tmrac.simulate_many(
+        plant,
+        [mk(), mk(), mk()],
+        r=-2.0,
+        t_final=2.0,
+        tube=(lo, 1.0),
+        signals=("y", "uc"),
+        n_threads=2,
+    )
     for k in range(3):
         one = tmrac.simulate(plant, mk(), r=-2.0, t_final=2.0, tube=(lo[k], 1.0))
         np.testing.assert_array_equal(batch.y[k], one.y)
@@ -85,8 +103,12 @@ def test_errors_name_the_case_and_the_argument():
         tmrac.simulate_many(ps, [ctrl(), ctrl(), ctrl()], r=np.ones((2, 100)), t_final=0.1)
     with pytest.raises(InvalidParameterError, match=r"^signals\b"):
         tmrac.simulate_many(ps, [ctrl(), ctrl(), ctrl()], r=1.0, t_final=0.1, signals=("w",))
-    bad = [tmrac.LinearPlant([[1.0]], [0.5]), tmrac.LinearPlant([[1.0]], [0.5], x0=[1e200]),
-           tmrac.LinearPlant([[1.0]], [0.5])]
+    bad = [
+        tmrac.LinearPlant([[1.0]], [0.5]),
+        tmrac.LinearPlant([[1.0]], [0.5], x0=[1e200]),
+        tmrac.LinearPlant([[1.0]], [0.5]),
+    ]
     with pytest.raises(SimulationError, match=r"\(case 1\)"):
-        tmrac.simulate_many(bad, [ctrl(), ctrl(), ctrl()], r=1.0, t_final=0.1, max_abs=1e6,
-                            n_threads=2)
+        tmrac.simulate_many(
+            bad, [ctrl(), ctrl(), ctrl()], r=1.0, t_final=0.1, max_abs=1e6, n_threads=2
+        )

@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from scipy_reference import zoh as zoh_plant
 
 import tmrac
-from scipy_reference import zoh as zoh_plant
 
 
 def example1_controller(**kw):

@@ -11,8 +11,11 @@ from tmrac.config import ConfigError, parse_config
 from tmrac.sweeps import plot_sweep, run_sweep
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-TEXT = open(os.path.join(HERE, "..", "examples", "configs", "sweep_gamma.toml")).read() \
+TEXT = (
+    open(os.path.join(HERE, "..", "examples", "configs", "sweep_gamma.toml"))
+    .read()
     .replace("t_final = 10.0", "t_final = 2.0")
+)
 
 
 def with_sweep(parameter, values, chunk=2):

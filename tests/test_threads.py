@@ -13,9 +13,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
+from scipy_reference import zoh
 
 import tmrac
-from scipy_reference import zoh
 
 DT = 1e-3
 REF1 = tmrac.ReferenceModel(A=[[-5.0]], b=[2.0])
@@ -42,21 +42,60 @@ def moving_band():
 # Jobs differ in family, order, tube/classical, gains, band schedule and input, and share
 # the (read-only) model objects above.
 JOBS = [
-    dict(family="state", ref=REF1, plant=PLANT1, r=3.0, kw=dict(tube=(-1.0, 1.0), gamma_i=9.0,
-                                                                gamma_p=0.6, Q=5.0)),
-    dict(family="state", ref=REF1, plant=PLANT1, r=square(3.0, 7.0), band=moving_band(),
-         kw=dict(tube=(-1.0, 1.0), gamma_i=4.0, gamma_p=0.2, Q=5.0)),
+    dict(
+        family="state",
+        ref=REF1,
+        plant=PLANT1,
+        r=3.0,
+        kw=dict(tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, Q=5.0),
+    ),
+    dict(
+        family="state",
+        ref=REF1,
+        plant=PLANT1,
+        r=square(3.0, 7.0),
+        band=moving_band(),
+        kw=dict(tube=(-1.0, 1.0), gamma_i=4.0, gamma_p=0.2, Q=5.0),
+    ),
     dict(family="state", ref=REF1, plant=PLANT1, r=-2.0, kw=dict(tube=None, gamma_i=9.0, Q=5.0)),
-    dict(family="state", ref=REF2, plant=PLANT2, r=square(1.5, 5.0), band=moving_band(),
-         kw=dict(tube=(0.2, 1.0), gamma_i=np.diag([10.0, 5.0, 8.0]), gamma_p=0.5, eps=0.3)),
-    dict(family="state", ref=REF2, plant=PLANT2, r=1.0, d=0.1,
-         kw=dict(tube=None, gamma_i=6.0, gamma_p=np.diag([0.1, 0.2, 0.3]))),
-    dict(family="output", ref=REF_OF, plant=PLANT_OF, r=-2.0,
-         kw=dict(order=2, lam=[1.0, 2.0], tube=(-1.0, 1.0), gamma_i=5.0, gamma_p=0.5)),
-    dict(family="output", ref=REF_OF, plant=PLANT_OF, r=square(2.0, 9.0), band=moving_band(),
-         kw=dict(order=2, lam=[1.0, 2.0], tube=(-1.0, 1.0), gamma_i=3.0, gamma_c=2.0)),
-    dict(family="output", ref=REF_OF, plant=PLANT_OF, r=1.0,
-         kw=dict(order=2, lam=[1.0, 3.0], tube=None, gamma_i=5.0, gamma_p=0.5)),
+    dict(
+        family="state",
+        ref=REF2,
+        plant=PLANT2,
+        r=square(1.5, 5.0),
+        band=moving_band(),
+        kw=dict(tube=(0.2, 1.0), gamma_i=np.diag([10.0, 5.0, 8.0]), gamma_p=0.5, eps=0.3),
+    ),
+    dict(
+        family="state",
+        ref=REF2,
+        plant=PLANT2,
+        r=1.0,
+        d=0.1,
+        kw=dict(tube=None, gamma_i=6.0, gamma_p=np.diag([0.1, 0.2, 0.3])),
+    ),
+    dict(
+        family="output",
+        ref=REF_OF,
+        plant=PLANT_OF,
+        r=-2.0,
+        kw=dict(order=2, lam=[1.0, 2.0], tube=(-1.0, 1.0), gamma_i=5.0, gamma_p=0.5),
+    ),
+    dict(
+        family="output",
+        ref=REF_OF,
+        plant=PLANT_OF,
+        r=square(2.0, 9.0),
+        band=moving_band(),
+        kw=dict(order=2, lam=[1.0, 2.0], tube=(-1.0, 1.0), gamma_i=3.0, gamma_c=2.0),
+    ),
+    dict(
+        family="output",
+        ref=REF_OF,
+        plant=PLANT_OF,
+        r=1.0,
+        kw=dict(order=2, lam=[1.0, 3.0], tube=None, gamma_i=5.0, gamma_p=0.5),
+    ),
 ]
 
 
@@ -67,8 +106,15 @@ def build(job):
 
 def run(job, ctrl=None):
     ctrl = build(job) if ctrl is None else ctrl
-    res = tmrac.simulate(job["plant"], ctrl, r=job["r"], t_final=STEPS * DT, d=job.get("d", 0.0),
-                         tube=job.get("band"), record_every=7)
+    res = tmrac.simulate(
+        job["plant"],
+        ctrl,
+        r=job["r"],
+        t_final=STEPS * DT,
+        d=job.get("d", 0.0),
+        tube=job.get("band"),
+        record_every=7,
+    )
     return res, ctrl.get_state()
 
 
@@ -120,8 +166,13 @@ def test_controllers_built_in_main_thread_run_in_workers(sequential):
 
 
 def test_a_diverging_run_fails_alone(sequential):
-    bad = dict(family="state", ref=REF1, plant=PLANT1, r=3.0,
-               kw=dict(tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, Q=5.0, sign=-1))
+    bad = dict(
+        family="state",
+        ref=REF1,
+        plant=PLANT1,
+        r=3.0,
+        kw=dict(tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, Q=5.0, sign=-1),
+    )
 
     def attempt(job):
         try:
@@ -172,15 +223,18 @@ def hand_loop(job, steps=8000, faults=True):
 
 @pytest.mark.parametrize("workers", [2, 4])
 def test_parallel_hand_driven_loops_equal_sequential(workers):
-    jobs = JOBS[:: 2] + JOBS[1:: 2]
+    jobs = JOBS[::2] + JOBS[1::2]
     want = [hand_loop(job) for job in jobs]
     with ThreadPoolExecutor(max_workers=workers) as ex:
         got = list(ex.map(hand_loop, jobs))
     for (u_got, s_got), (u_want, s_want) in zip(got, want):
         np.testing.assert_array_equal(u_got, u_want)
         for key in s_want:
-            np.testing.assert_array_equal(np.asarray(s_got[key], dtype=object),
-                                          np.asarray(s_want[key], dtype=object), err_msg=key)
+            np.testing.assert_array_equal(
+                np.asarray(s_got[key], dtype=object),
+                np.asarray(s_want[key], dtype=object),
+                err_msg=key,
+            )
 
 
 def test_simulate_releases_the_gil():

@@ -4,10 +4,10 @@ an augmented plant built independently with SciPy."""
 import numpy as np
 import pytest
 from scipy.signal import tf2ss
+from scipy_reference import zoh
 
 import tmrac
 from tmrac import InvalidParameterError
-from scipy_reference import zoh
 
 # 1 + Delta_m = 900 / (s^2 + 42 s + 900): a fast, well damped actuator. (One at 10 rad/s
 # makes Example 1's loop diverge without robust terms.)
@@ -25,8 +25,9 @@ def augmented(A, b, actuator_num, actuator_den):
 
 def example1_ctrl(**kw):
     ref = tmrac.ReferenceModel([[-5.0]], [2.0])
-    return tmrac.StateFeedbackTMRAC(ref, dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6,
-                                    Q=5.0, **kw)
+    return tmrac.StateFeedbackTMRAC(
+        ref, dt=1e-3, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6, Q=5.0, **kw
+    )
 
 
 def test_state_feedback_measures_the_modelled_state_of_the_augmented_plant():
@@ -48,8 +49,9 @@ def test_state_feedback_measures_the_modelled_state_of_the_augmented_plant():
     np.testing.assert_allclose(res.u, u, rtol=1e-9, atol=1e-10)
     assert res.x.shape == (steps, 1)
     # The actuator matters: the same loop without it differs.
-    bare = tmrac.simulate(tmrac.LinearPlant(A, b), example1_ctrl(), r=r, t_final=steps * 1e-3,
-                          d=0.2)
+    bare = tmrac.simulate(
+        tmrac.LinearPlant(A, b), example1_ctrl(), r=r, t_final=steps * 1e-3, d=0.2
+    )
     assert np.max(np.abs(bare.u - res.u)) > 1e-2
 
 
@@ -58,21 +60,24 @@ def test_zero_delta_is_the_plain_plant():
     ref = tmrac.ReferenceModel([[0.0, 1.0], [-4.0, -3.0]], [0.0, 4.0])
     ctrl = tmrac.StateFeedbackTMRAC(ref, dt=1e-3, tube=(-1, 1), gamma_i=5.0)
     a = tmrac.simulate(tmrac.LinearPlant(A, b), ctrl, r=1.0, t_final=2.0)
-    z = tmrac.simulate(tmrac.LinearPlant(A, b, unmodelled=([0.0], [1.0, 50.0])), ctrl, r=1.0,
-                       t_final=2.0)
+    z = tmrac.simulate(
+        tmrac.LinearPlant(A, b, unmodelled=([0.0], [1.0, 50.0])), ctrl, r=1.0, t_final=2.0
+    )
     np.testing.assert_allclose(z.x, a.x, rtol=1e-12, atol=1e-14)
 
 
 def test_output_feedback_transfer_function_with_unmodelled_dynamics():
     # y = (s+3)/(s^2+3s-10) * 900/(s^2+42s+900) u, against SciPy's realisation of the product.
-    plant = tmrac.LinearPlant.from_transfer_function([1.0, 3.0], [1.0, 3.0, -10.0],
-                                                     unmodelled=DELTA)
+    plant = tmrac.LinearPlant.from_transfer_function(
+        [1.0, 3.0], [1.0, 3.0, -10.0], unmodelled=DELTA
+    )
     num, den = plant.transfer_function()
     np.testing.assert_allclose(num, np.polymul([1.0, 3.0], [900.0]), rtol=1e-10)
     np.testing.assert_allclose(den, np.polymul([1.0, 3.0, -10.0], DELTA[1]), rtol=1e-10)
     ref = tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0])
-    ctrl = tmrac.OutputFeedbackTMRAC(ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1, 1),
-                                     gamma_i=5.0, gamma_p=0.5, sigma=0.05)
+    ctrl = tmrac.OutputFeedbackTMRAC(
+        ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1, 1), gamma_i=5.0, gamma_p=0.5, sigma=0.05
+    )
     res = tmrac.simulate(plant, ctrl, r=-1.0, t_final=3.0)
     A, B, C, _ = tf2ss(num, den)
     Phi, Gam = zoh(A, B[:, 0], 1e-3)

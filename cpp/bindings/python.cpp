@@ -1,5 +1,6 @@
-// The private module tmrac._core: the controllers held at fixed orders (dynamic above), bound thinly.
-// Python converts arguments and checks their shapes (tmrac/_params.py); C++ judges their values.
+// The private module tmrac._core: the controllers held at fixed orders (dynamic above), bound
+// thinly. Python converts arguments and checks their shapes (tmrac/_params.py); C++ judges their
+// values.
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -8,8 +9,8 @@
 #include <algorithm>
 #include <array>
 #include <atomic>
-#include <cstring>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -58,11 +59,19 @@ struct Held {
     throw py::type_error("this controller was never initialised (__init__ not called)");
   }
   template <class F>
-  decltype(auto) visit(F&& f) { return check(), std::visit(std::forward<F>(f), v); }
+  decltype(auto) visit(F&& f) {
+    return check(), std::visit(std::forward<F>(f), v);
+  }
   template <class F>
-  decltype(auto) visit(F&& f) const { return check(), std::visit(std::forward<F>(f), v); }
-  Eigen::Index order() const { return visit([](const auto& c) { return c.order(); }); }
-  double dt() const { return visit([](const auto& c) { return c.dt(); }); }
+  decltype(auto) visit(F&& f) const {
+    return check(), std::visit(std::forward<F>(f), v);
+  }
+  Eigen::Index order() const {
+    return visit([](const auto& c) { return c.order(); });
+  }
+  double dt() const {
+    return visit([](const auto& c) { return c.dt(); });
+  }
 };
 // State feedback at 1..8: dynamic-size simulate is 3-7x slower at n = 5..8. Output feedback
 // at 1..4: above that dynamic sizes cost it about 1.5x (its plants are rarely of order > 4),
@@ -86,7 +95,8 @@ class ArrayPool {
   }
   double* take(std::size_t count) {
     std::lock_guard<std::mutex> lock(mutex_);
-    const auto it = std::find_if(free_.begin(), free_.end(), [&](auto& b) { return b.second == count; });
+    const auto it = std::find_if(free_.begin(), free_.end(),
+                                 [&](auto& b) { return b.second == count; });
     if (it == free_.end()) return new double[count];  // every entry is written before use
     double* p = it->first;
     cached_ -= count, free_.erase(it);
@@ -155,15 +165,34 @@ struct Signal {
 template <class Rec>
 constexpr std::array<Signal, 12> kSignals{};
 template <>
-constexpr std::array<Signal, 12> kSignals<tmrac::StateFeedbackRecord>{{{"x", kN}, {"xr", kN},
-    {"e", kN}, {"xr_lower", kN}, {"xr_upper", kN}, {"omega", kN1}, {"theta", kN1}, {"u", kOne},
-    {"ua", kOne}, {"uc", kOne}, {"S", kOne}, {"theta_c", kOne}}};
+constexpr std::array<Signal, 12> kSignals<tmrac::StateFeedbackRecord>{{{"x", kN},
+                                                                       {"xr", kN},
+                                                                       {"e", kN},
+                                                                       {"xr_lower", kN},
+                                                                       {"xr_upper", kN},
+                                                                       {"omega", kN1},
+                                                                       {"theta", kN1},
+                                                                       {"u", kOne},
+                                                                       {"ua", kOne},
+                                                                       {"uc", kOne},
+                                                                       {"S", kOne},
+                                                                       {"theta_c", kOne}}};
 template <>
 constexpr std::array<Signal, 12> kSignals<tmrac::OutputFeedbackRecord>{{{"x", kPlant},
-    {"omega", k2N}, {"theta", k2N}, {"y", kOne}, {"yr", kOne}, {"e", kOne}, {"yr_lower", kOne},
-    {"yr_upper", kOne}, {"u", kOne}, {"ua", kOne}, {"uc", kOne}, {"theta_c", kOne}}};
+                                                                        {"omega", k2N},
+                                                                        {"theta", k2N},
+                                                                        {"y", kOne},
+                                                                        {"yr", kOne},
+                                                                        {"e", kOne},
+                                                                        {"yr_lower", kOne},
+                                                                        {"yr_upper", kOne},
+                                                                        {"u", kOne},
+                                                                        {"ua", kOne},
+                                                                        {"uc", kOne},
+                                                                        {"theta_c", kOne}}};
 template <class H>
-using RecordOf = std::conditional_t<kSF<H>, tmrac::StateFeedbackRecord, tmrac::OutputFeedbackRecord>;
+using RecordOf =
+    std::conditional_t<kSF<H>, tmrac::StateFeedbackRecord, tmrac::OutputFeedbackRecord>;
 
 Eigen::Index width(Width w, Eigen::Index n, Eigen::Index n_plant) {
   return w == kOne ? 1 : w == kN ? n : w == kN1 ? n + 1 : w == k2N ? 2 * n : n_plant;
@@ -241,7 +270,9 @@ void run_held(H& held, const Run& p, const CRefV& r, const CRefV& lo, const CRef
   held.visit([&](auto& ctrl) {
     auto go = [&](auto& plant) {
       if constexpr (kSF<H>) tmrac::simulate(plant, ctrl, r, lo, hi, d, rec, p.opt);
-      else tmrac::simulate(plant, ctrl, r, lo, hi, d, rec, p.allow_nonminimum_phase, p.opt, p.modelled);
+      else
+        tmrac::simulate(plant, ctrl, r, lo, hi, d, rec, p.allow_nonminimum_phase, p.opt,
+                        p.modelled);
     };
     tmrac::LinearPlant<kDyn> plant(p.A, p.b, ctrl.dt(), p.x0, p.c);
     constexpr int N = kOrder<std::decay_t<decltype(ctrl)>>;
@@ -292,16 +323,19 @@ template <class H>
 py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>& A,
                        const std::vector<VectorXd>& b, const std::vector<VectorXd>& c,
                        const std::vector<VectorXd>& x0, const CRefRM& r, const CRefRM& lower,
-                       const CRefRM& upper, const CRefRM& d, const std::vector<std::string>& signals,
-                       unsigned n_threads, bool allow_nonminimum_phase, double max_abs) {
+                       const CRefRM& upper, const CRefRM& d,
+                       const std::vector<std::string>& signals, unsigned n_threads,
+                       bool allow_nonminimum_phase, double max_abs) {
   using Rec = RecordOf<H>;
   const std::size_t cases = ctrls.size();
-  using tmrac::InvalidParameter;
   using std::to_string;
-  if (A.size() != cases || b.size() != cases || x0.size() != cases || (!kSF<H> && c.size() != cases))
+  using tmrac::InvalidParameter;
+  if (A.size() != cases || b.size() != cases || x0.size() != cases ||
+      (!kSF<H> && c.size() != cases))
     throw InvalidParameter("plants", "need one plant per controller");
   // A signal is one row shared by all cases, or one row per case.
-  for (auto [m, name] : {std::pair{&r, "r"}, {&lower, "tube lower"}, {&upper, "tube upper"}, {&d, "d"}})
+  for (auto [m, name] :
+       {std::pair{&r, "r"}, {&lower, "tube lower"}, {&upper, "tube upper"}, {&d, "d"}})
     if (m->rows() > 1 && static_cast<std::size_t>(m->rows()) != cases)
       throw InvalidParameter(name, "needs 1 or " + to_string(cases) + " rows");
   for (std::size_t i = 0; i < cases; ++i) {
@@ -345,18 +379,20 @@ py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>
     const Run p{A[i], b[i], kSF<H> ? none : c[i], x0[i], allow_nonminimum_phase, opt, nullptr};
     run_held(*ctrls[i], p, row(r), row(lower), row(upper), row(d), rec);
     const auto m = tmrac::run_metrics(rec.u, rec.e, ctrls[i]->dt());
-    m_out[0][i] = m.effort, m_out[1][i] = m.peak_abs_u, m_out[2][i] = m.final_abs_e, m_out[3][i] = m.rms_e;
+    m_out[0][i] = m.effort, m_out[1][i] = m.peak_abs_u, m_out[2][i] = m.final_abs_e,
+    m_out[3][i] = m.rms_e;
   });
   return out;
 }
 
 //! tmrac::tube_edges into two pooled arrays.
-py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower,
-                          const CRefV& upper, Eigen::Index record_every) {
+py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower, const CRefV& upper,
+                          Eigen::Index record_every) {
   const auto opt = options(record_every, std::numeric_limits<double>::infinity(), nullptr);
   const py::ssize_t rows = tmrac::recorded_rows(r.size(), opt), n = held.order();
   auto lo_out = pooled({rows, n}), hi_out = pooled({rows, n});
-  Eigen::Map<tmrac::RowMatrix> lo(lo_out.mutable_data(), rows, n), hi(hi_out.mutable_data(), rows, n);
+  Eigen::Map<tmrac::RowMatrix> lo(lo_out.mutable_data(), rows, n),
+      hi(hi_out.mutable_data(), rows, n);
   {
     py::gil_scoped_release release;
     held.visit([&](const auto& c) { tmrac::tube_edges(c, r, lower, upper, lo, hi, record_every); });
@@ -369,12 +405,16 @@ py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower,
 //! Read-only properties of the held controller: names and getters f(controller).
 template <class H, class Class, class... F>
 void properties(Class& cls, std::pair<const char*, F>... p) {
-  (cls.def_property_readonly(p.first, [f = p.second](const H& h) {
-    return h.visit([&](const auto& c) { return f(c); });
-  }), ...);
+  (cls.def_property_readonly(p.first,
+                             [f = p.second](const H& h) {
+                               return h.visit([&](const auto& c) { return f(c); });
+                             }),
+   ...);
 }
 template <class F>
-std::pair<const char*, F> prop(const char* name, F f) { return {name, f}; }
+std::pair<const char*, F> prop(const char* name, F f) {
+  return {name, f};
+}
 #define TMRAC_GET(name, ...) prop(name, [](const auto& c) { return __VA_ARGS__; })
 
 //! What both controllers bind alike: reset, band, configuration, the last
@@ -383,38 +423,47 @@ template <class Class>
 void bind_common(Class& cls) {
   using H = typename Class::type;
   properties<H>(cls, TMRAC_GET("order", c.order()), TMRAC_GET("dt", c.dt()),
-      TMRAC_GET("tube_enabled", c.tube_enabled()), TMRAC_GET("sign", c.sign()),
-      TMRAC_GET("_band", std::make_pair(c.band().lower, c.band().upper)),
-      TMRAC_GET("eps", c.eps()), TMRAC_GET("A_r", c.reference().A),
-      TMRAC_GET("b_r", c.reference().b), TMRAC_GET("Phi_r", MatrixXd(c.reference_discrete().Phi())),
-      TMRAC_GET("Gamma_r", VectorXd(c.reference_discrete().Gamma())),
-      TMRAC_GET("status", c.status()), TMRAC_GET("parametrization", c.parametrization()),
-      TMRAC_GET("u_max", c.u_max()), TMRAC_GET("u_command", c.u_command()),
-      TMRAC_GET("hedge", c.hedge()), TMRAC_GET("omega", VectorXd(c.omega())),
-      TMRAC_GET("eta", VectorXd(c.eta())), TMRAC_GET("theta", VectorXd(c.theta())),
-      TMRAC_GET("theta_c", c.theta_c()), TMRAC_GET("v", c.v()), TMRAC_GET("ua", c.ua()),
-      TMRAC_GET("uc", c.uc()), TMRAC_GET("u", c.u()), TMRAC_GET("xr_state", VectorXd(c.xr_state())),
-      TMRAC_GET("theta_i_state", VectorXd(c.theta_i_state())),
-      TMRAC_GET("theta_c_state", c.theta_c_state()));
+                TMRAC_GET("tube_enabled", c.tube_enabled()), TMRAC_GET("sign", c.sign()),
+                TMRAC_GET("_band", std::make_pair(c.band().lower, c.band().upper)),
+                TMRAC_GET("eps", c.eps()), TMRAC_GET("A_r", c.reference().A),
+                TMRAC_GET("b_r", c.reference().b),
+                TMRAC_GET("Phi_r", MatrixXd(c.reference_discrete().Phi())),
+                TMRAC_GET("Gamma_r", VectorXd(c.reference_discrete().Gamma())),
+                TMRAC_GET("status", c.status()), TMRAC_GET("parametrization", c.parametrization()),
+                TMRAC_GET("u_max", c.u_max()), TMRAC_GET("u_command", c.u_command()),
+                TMRAC_GET("hedge", c.hedge()), TMRAC_GET("omega", VectorXd(c.omega())),
+                TMRAC_GET("eta", VectorXd(c.eta())), TMRAC_GET("theta", VectorXd(c.theta())),
+                TMRAC_GET("theta_c", c.theta_c()), TMRAC_GET("v", c.v()), TMRAC_GET("ua", c.ua()),
+                TMRAC_GET("uc", c.uc()), TMRAC_GET("u", c.u()),
+                TMRAC_GET("xr_state", VectorXd(c.xr_state())),
+                TMRAC_GET("theta_i_state", VectorXd(c.theta_i_state())),
+                TMRAC_GET("theta_c_state", c.theta_c_state()));
   // _noop: a bound call that does nothing, the binding floor the benchmarks compare step() with.
   cls.def("_noop", [](const H&) {})
-      .def("reset", [](H& h) { h.visit([](auto& c) { c.reset(); }); },
-           "Back to the initial state given at construction.")
-      .def("_set_band", [](H& h, double lower, double upper) {
-             return h.visit([&](auto& c) { return c.set_band(lower, upper); });
-           }, py::arg("lower"), py::arg("upper"))
-      .def("_get_state", [](const H& h) {
+      .def(
+          "reset", [](H& h) { h.visit([](auto& c) { c.reset(); }); },
+          "Back to the initial state given at construction.")
+      .def(
+          "_set_band",
+          [](H& h, double lower, double upper) {
+            return h.visit([&](auto& c) { return c.set_band(lower, upper); });
+          },
+          py::arg("lower"), py::arg("upper"))
+      .def("_get_state",
+           [](const H& h) {
              const tmrac::ControllerState s = h.visit([](const auto& c) { return c.state(); });
              return py::make_tuple(s.xr, s.theta_i, s.theta_c, s.x1, s.x2, s.u, s.band.lower,
                                    s.band.upper);
            })
-      .def("_set_state", [](H& h, const VectorXd& xr, const VectorXd& theta_i, double theta_c,
-                            const VectorXd& x1, const VectorXd& x2, double u, double lower,
-                            double upper) {
-             const tmrac::ControllerState s{xr, theta_i, theta_c, x1, x2, u, {lower, upper}};
-             h.visit([&](auto& c) { c.set_state(s); });
-           }, py::arg("xr"), py::arg("theta_i"), py::arg("theta_c"), py::arg("x1"), py::arg("x2"),
-           py::arg("u"), py::arg("lower"), py::arg("upper"));
+      .def(
+          "_set_state",
+          [](H& h, const VectorXd& xr, const VectorXd& theta_i, double theta_c, const VectorXd& x1,
+             const VectorXd& x2, double u, double lower, double upper) {
+            const tmrac::ControllerState s{xr, theta_i, theta_c, x1, x2, u, {lower, upper}};
+            h.visit([&](auto& c) { c.set_state(s); });
+          },
+          py::arg("xr"), py::arg("theta_i"), py::arg("theta_c"), py::arg("x1"), py::arg("x2"),
+          py::arg("u"), py::arg("lower"), py::arg("upper"));
 }
 
 //! A controller's parameter struct, settable field by field (tmrac/_params.py names the fields).
@@ -429,12 +478,18 @@ py::class_<P> bind_parameters(py::module_& m, const char* name) {
   return py::class_<P>(m, name, "The C++ parameter struct (filled by tmrac._params).")
       .def(py::init<>())
       .def_property("tube", get_tube, set_tube)
-      .def_readwrite("dt", &P::dt).def_readwrite("gamma_i", &P::gamma_i)
-      .def_readwrite("gamma_p", &P::gamma_p).def_readwrite("gamma_c", &P::gamma_c)
-      .def_readwrite("eps", &P::eps).def_readwrite("sign", &P::sign)
-      .def_readwrite("theta0", &P::theta0).def_readwrite("theta_c0", &P::theta_c0)
-      .def_readwrite("xr0", &P::xr0).def_readwrite("parametrization", &P::parametrization)
-      .def_readwrite("robust", &P::robust).def_readwrite("u_max", &P::u_max)
+      .def_readwrite("dt", &P::dt)
+      .def_readwrite("gamma_i", &P::gamma_i)
+      .def_readwrite("gamma_p", &P::gamma_p)
+      .def_readwrite("gamma_c", &P::gamma_c)
+      .def_readwrite("eps", &P::eps)
+      .def_readwrite("sign", &P::sign)
+      .def_readwrite("theta0", &P::theta0)
+      .def_readwrite("theta_c0", &P::theta_c0)
+      .def_readwrite("xr0", &P::xr0)
+      .def_readwrite("parametrization", &P::parametrization)
+      .def_readwrite("robust", &P::robust)
+      .def_readwrite("u_max", &P::u_max)
       .def_readwrite("hedge", &P::hedge);
 }
 
@@ -448,7 +503,8 @@ double step_state(HSF& h, py::handle x, double r) {
   return h.visit([&](auto& c) {
     using State = typename std::decay_t<decltype(c)>::State;
     const Eigen::Index n = c.order();
-    if (const double* data = float64_vector(x, n)) return c.step(Eigen::Map<const State>(data, n), r);
+    if (const double* data = float64_vector(x, n))
+      return c.step(Eigen::Map<const State>(data, n), r);
     const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(x);
     if (!a) {
       PyErr_Clear();
@@ -456,9 +512,10 @@ double step_state(HSF& h, py::handle x, double r) {
     }
     if (a.ndim() != 1 || a.shape(0) != n) {
       std::string shape = "(";
-      for (py::ssize_t i = 0; i < a.ndim(); ++i) shape += (i ? ", " : "") + std::to_string(a.shape(i));
-      throw tmrac::InvalidParameter("x", "expected shape (" + std::to_string(n) + ",), got " + shape +
-                                             (a.ndim() == 1 ? ",)" : ")"));
+      for (py::ssize_t i = 0; i < a.ndim(); ++i)
+        shape += (i ? ", " : "") + std::to_string(a.shape(i));
+      throw tmrac::InvalidParameter("x", "expected shape (" + std::to_string(n) + ",), got " +
+                                             shape + (a.ndim() == 1 ? ",)" : ")"));
     }
     return c.step(Eigen::Map<const State>(a.data(), n), r);
   });
@@ -479,48 +536,68 @@ PYBIND11_MODULE(_core, m) {
       PyErr_SetObject(invalid.ptr(), invalid(e.parameter(), e.reason()).ptr());
     }
   });
-  py::register_exception<tmrac::SimulationError>(m, "SimulationError", PyExc_RuntimeError);
+  auto simulation_error =
+      py::register_exception<tmrac::SimulationError>(m, "SimulationError", PyExc_RuntimeError);
+  simulation_error.doc() = "A run that cannot go on (a non-finite or diverging signal); says which step.";
   m.attr("STATE_FEEDBACK_SIGNALS") = signal_names<tmrac::StateFeedbackRecord>();
   m.attr("OUTPUT_FEEDBACK_SIGNALS") = signal_names<tmrac::OutputFeedbackRecord>();
 
   using tmrac::check::shape;
   m.def("solve_lyapunov", &tmrac::solve_lyapunov, py::arg("A"), py::arg("Q"),
         "P solving A^T P + P A + Q = 0.");
-  m.def("zoh", [](const MatrixXd& A, const VectorXd& b, double dt) {
-    tmrac::check::square(A, "A"), shape(b, A.rows(), 1, "b"), tmrac::check::positive(dt, "dt");
-    MatrixXd Phi;
-    VectorXd Gamma;
-    tmrac::zoh(A, b, dt, Phi, Gamma);
-    return py::make_tuple(Phi, Gamma);
-  }, py::arg("A"), py::arg("b"), py::arg("dt"), "(Phi, Gamma) of the exact ZOH discretisation.");
-  m.def("check_reference_model", [](const MatrixXd& A, const VectorXd& b, const VectorXd& c) {
-    tmrac::ReferenceModel(A, b, c);
-  }, py::arg("A"), py::arg("b"), py::arg("c"));
-  m.def("realize", [](const VectorXd& num, const VectorXd& den) {
-    const auto ss = tmrac::realize(num, den, "num/den");
-    return py::make_tuple(ss.A, ss.b, ss.c);
-  }, py::arg("num"), py::arg("den"),
-        "(A, b, c) of the controllable canonical realisation of num/den (highest power first).");
-  m.def("transfer_function", [](const MatrixXd& A, const VectorXd& b, const VectorXd& c) {
-    tmrac::check::square(A, "A"), shape(b, A.rows(), 1, "b"), shape(c, A.rows(), 1, "c");
-    VectorXd num, den;
-    tmrac::transfer_function(A, b, c, num, den);
-    return py::make_tuple(num, den);
-  }, py::arg("A"), py::arg("b"), py::arg("c"), "(num, den) of c^T (sI - A)^-1 b, den monic.");
-  m.def("strictly_positive_real", [](const VectorXd& num, const VectorXd& den) {
-    std::string why;
-    const bool ok = tmrac::strictly_positive_real(num, den, &why);
-    return py::make_tuple(ok, why);
-  }, py::arg("num"), py::arg("den"), "(is SPR, reason if not) for num/den.");
-  m.def("check_output_plant", [](const MatrixXd& A, const VectorXd& b, const VectorXd& c,
-                                 const HOF& ctrl, bool allow_nmp) {
-    ctrl.visit([&](const auto& o) {
-      tmrac::check_output_plant({A, b, c}, o.reference(), o.sign(), allow_nmp);
-    });
-  }, py::arg("A"), py::arg("b"), py::arg("c"), py::arg("ctrl"),
-        py::arg("allow_nonminimum_phase") = false);
+  m.def(
+      "zoh",
+      [](const MatrixXd& A, const VectorXd& b, double dt) {
+        tmrac::check::square(A, "A"), shape(b, A.rows(), 1, "b"), tmrac::check::positive(dt, "dt");
+        MatrixXd Phi;
+        VectorXd Gamma;
+        tmrac::zoh(A, b, dt, Phi, Gamma);
+        return py::make_tuple(Phi, Gamma);
+      },
+      py::arg("A"), py::arg("b"), py::arg("dt"), "(Phi, Gamma) of the exact ZOH discretisation.");
+  m.def(
+      "check_reference_model",
+      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c) {
+        tmrac::ReferenceModel(A, b, c);
+      },
+      py::arg("A"), py::arg("b"), py::arg("c"));
+  m.def(
+      "realize",
+      [](const VectorXd& num, const VectorXd& den) {
+        const auto ss = tmrac::realize(num, den, "num/den");
+        return py::make_tuple(ss.A, ss.b, ss.c);
+      },
+      py::arg("num"), py::arg("den"),
+      "(A, b, c) of the controllable canonical realisation of num/den (highest power first).");
+  m.def(
+      "transfer_function",
+      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c) {
+        tmrac::check::square(A, "A"), shape(b, A.rows(), 1, "b"), shape(c, A.rows(), 1, "c");
+        VectorXd num, den;
+        tmrac::transfer_function(A, b, c, num, den);
+        return py::make_tuple(num, den);
+      },
+      py::arg("A"), py::arg("b"), py::arg("c"), "(num, den) of c^T (sI - A)^-1 b, den monic.");
+  m.def(
+      "strictly_positive_real",
+      [](const VectorXd& num, const VectorXd& den) {
+        std::string why;
+        const bool ok = tmrac::strictly_positive_real(num, den, &why);
+        return py::make_tuple(ok, why);
+      },
+      py::arg("num"), py::arg("den"), "(is SPR, reason if not) for num/den.");
+  m.def(
+      "check_output_plant",
+      [](const MatrixXd& A, const VectorXd& b, const VectorXd& c, const HOF& ctrl, bool allow_nmp) {
+        ctrl.visit([&](const auto& o) {
+          tmrac::check_output_plant({A, b, c}, o.reference(), o.sign(), allow_nmp);
+        });
+      },
+      py::arg("A"), py::arg("b"), py::arg("c"), py::arg("ctrl"),
+      py::arg("allow_nonminimum_phase") = false);
 
-  py::class_<Progress>(m, "Progress", "Steps done by a running simulate (read from another thread).")
+  py::class_<Progress>(m, "Progress",
+                       "Steps done by a running simulate (read from another thread).")
       .def(py::init<>())
       .def_property_readonly("steps", [](const Progress& p) { return p.steps.load(); });
   py::enum_<tmrac::StepStatus>(m, "StepStatus")
@@ -531,10 +608,14 @@ PYBIND11_MODULE(_core, m) {
   using R = tmrac::RobustModification;
   py::class_<R>(m, "RobustModification", "The C++ robust-modification settings.")
       .def(py::init<>())
-      .def_readwrite("sigma", &R::sigma).def_readwrite("sigma0", &R::sigma0)
-      .def_readwrite("M0", &R::M0).def_readwrite("nu", &R::nu)
-      .def_readwrite("dead_zone", &R::dead_zone).def_readwrite("ball_radius", &R::ball_radius)
-      .def_readwrite("box_lower", &R::box_lower).def_readwrite("box_upper", &R::box_upper);
+      .def_readwrite("sigma", &R::sigma)
+      .def_readwrite("sigma0", &R::sigma0)
+      .def_readwrite("M0", &R::M0)
+      .def_readwrite("nu", &R::nu)
+      .def_readwrite("dead_zone", &R::dead_zone)
+      .def_readwrite("ball_radius", &R::ball_radius)
+      .def_readwrite("box_lower", &R::box_lower)
+      .def_readwrite("box_upper", &R::box_upper);
   using SFP = tmrac::StateFeedbackParameters;
   using OFP = tmrac::OutputFeedbackParameters;
   bind_parameters<SFP>(m, "StateFeedbackParameters").def_readwrite("Q", &SFP::Q);
@@ -545,53 +626,63 @@ PYBIND11_MODULE(_core, m) {
   properties<HSF>(sf, TMRAC_GET("P", c.P()), TMRAC_GET("e", VectorXd(c.e())),
                   TMRAC_GET("xr", VectorXd(c.xr())), TMRAC_GET("S", c.S()));
   sf.def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const SFP& p) {
-      return HSF(SFN<kDyn>(tmrac::ReferenceModel(A_r, b_r), p));
-    }), py::arg("A_r"), py::arg("b_r"), py::arg("params"))
+           return HSF(SFN<kDyn>(tmrac::ReferenceModel(A_r, b_r), p));
+         }),
+         py::arg("A_r"), py::arg("b_r"), py::arg("params"))
       .def("step", &step_state, py::arg("x"), py::arg("r"),
            "u for the measured state x and reference r; advances the controller (SPEC §5).");
 
   py::class_<HOF> of(m, "OutputFeedbackTMRAC");
   bind_common(of);
   properties<HOF>(of, TMRAC_GET("lam", c.lambda()), TMRAC_GET("c_r", c.reference().c),
-      TMRAC_GET("Phi_f", MatrixXd(c.filter_discrete().Phi())),
-      TMRAC_GET("Gamma_f", VectorXd(c.filter_discrete().Gamma())), TMRAC_GET("e", c.e()),
-      TMRAC_GET("yr", c.yr()), TMRAC_GET("x1_state", VectorXd(c.x1_state())),
-      TMRAC_GET("x2_state", VectorXd(c.x2_state())));
+                  TMRAC_GET("Phi_f", MatrixXd(c.filter_discrete().Phi())),
+                  TMRAC_GET("Gamma_f", VectorXd(c.filter_discrete().Gamma())),
+                  TMRAC_GET("e", c.e()), TMRAC_GET("yr", c.yr()),
+                  TMRAC_GET("x1_state", VectorXd(c.x1_state())),
+                  TMRAC_GET("x2_state", VectorXd(c.x2_state())));
   of.def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const VectorXd& c_r,
                      Eigen::Index order, const OFP& p) {
-      return HOF(OFN<kDyn>(tmrac::ReferenceModel(A_r, b_r, c_r), order, p));
-    }), py::arg("A_r"), py::arg("b_r"), py::arg("c_r"), py::arg("order"), py::arg("params"))
-      .def("step", [](HOF& h, double y, double r) {
-             return h.visit([&](auto& c) { return c.step(y, r); });
-           }, py::arg("y"), py::arg("r"),
-           "u for the measured output y and reference r; advances the controller (SPEC §5).");
+           return HOF(OFN<kDyn>(tmrac::ReferenceModel(A_r, b_r, c_r), order, p));
+         }),
+         py::arg("A_r"), py::arg("b_r"), py::arg("c_r"), py::arg("order"), py::arg("params"))
+      .def(
+          "step",
+          [](HOF& h, double y, double r) { return h.visit([&](auto& c) { return c.step(y, r); }); },
+          py::arg("y"), py::arg("r"),
+          "u for the measured output y and reference r; advances the controller (SPEC §5).");
 
-  m.def("simulate_state_feedback", [](HSF& ctrl, const MatrixXd& A, const VectorXd& b,
-                                      const VectorXd& x0, const CRefV& r, const CRefV& lower,
-                                      const CRefV& upper, const CRefV& d, Eigen::Index every,
-                                      double max_abs, const std::vector<std::string>& signals,
-                                      Progress* progress) {
-    static const VectorXd none;
-    const Run p{A, b, none, x0, false, options(every, max_abs, progress), nullptr};
-    return simulate_one(ctrl, p, r, lower, upper, d, signals);
-  }, py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"),
-        py::arg("upper"), py::arg("d"), py::arg("record_every"), py::arg("max_abs"),
-        py::arg("signals"), py::arg("progress") = nullptr);
-  m.def("simulate_output_feedback", [](HOF& ctrl, const MatrixXd& A, const VectorXd& b,
-                                       const VectorXd& c, const VectorXd& x0, const CRefV& r,
-                                       const CRefV& lower, const CRefV& upper, const CRefV& d,
-                                       bool allow_nmp, Eigen::Index every, double max_abs,
-                                       const std::vector<std::string>& signals,
-                                       const MatrixXd& A_m, const VectorXd& b_m,
-                                       const VectorXd& c_m, Progress* progress) {
-    const tmrac::StateSpace modelled{A_m, b_m, c_m};
-    const Run p{A, b, c, x0, allow_nmp, options(every, max_abs, progress),
-                A_m.size() ? &modelled : nullptr};
-    return simulate_one(ctrl, p, r, lower, upper, d, signals);
-  }, py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"),
-        py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
-        py::arg("record_every"), py::arg("max_abs"), py::arg("signals"), py::arg("A_m"),
-        py::arg("b_m"), py::arg("c_m"), py::arg("progress") = nullptr);
+  m.def(
+      "simulate_state_feedback",
+      [](HSF& ctrl, const MatrixXd& A, const VectorXd& b, const VectorXd& x0, const CRefV& r,
+         const CRefV& lower, const CRefV& upper, const CRefV& d, Eigen::Index every, double max_abs,
+         const std::vector<std::string>& signals, Progress* progress) {
+        static const VectorXd none;
+        const Run p{A, b, none, x0, false, options(every, max_abs, progress), nullptr};
+        return simulate_one(ctrl, p, r, lower, upper, d, signals);
+      },
+      py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"),
+      py::arg("upper"), py::arg("d"), py::arg("record_every"), py::arg("max_abs"),
+      py::arg("signals"), py::arg("progress") = nullptr);
+  m.def(
+      "simulate_output_feedback",
+      [](HOF& ctrl, const MatrixXd& A, const VectorXd& b, const VectorXd& c, const VectorXd& x0,
+         const CRefV& r, const CRefV& lower, const CRefV& upper, const CRefV& d, bool allow_nmp,
+         Eigen::Index every, double max_abs, const std::vector<std::string>& signals,
+         const MatrixXd& A_m, const VectorXd& b_m, const VectorXd& c_m, Progress* progress) {
+        const tmrac::StateSpace modelled{A_m, b_m, c_m};
+        const Run p{A,
+                    b,
+                    c,
+                    x0,
+                    allow_nmp,
+                    options(every, max_abs, progress),
+                    A_m.size() ? &modelled : nullptr};
+        return simulate_one(ctrl, p, r, lower, upper, d, signals);
+      },
+      py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"),
+      py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
+      py::arg("record_every"), py::arg("max_abs"), py::arg("signals"), py::arg("A_m"),
+      py::arg("b_m"), py::arg("c_m"), py::arg("progress") = nullptr);
   auto def_many = [&m](const char* name, auto fn) {
     m.def(name, fn, py::arg("ctrls"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"),
           py::arg("r"), py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("signals"),

@@ -16,7 +16,8 @@ void check_state(const ControllerState& s, Eigen::Index nr, Eigen::Index m, Eige
   check::finite(s.theta_c, "state.theta_c");
   check::finite(s.u, "state.u");
   if (sign * s.theta_c < sign * edge) {
-    throw InvalidParameter("state.theta_c", "lies outside the projection set s (1 + theta_c) >= eps");
+    throw InvalidParameter("state.theta_c",
+                           "lies outside the projection set s (1 + theta_c) >= eps");
   }
   if (tube) check::band(s.band.lower, s.band.upper, "state.band");
 }

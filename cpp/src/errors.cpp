@@ -78,8 +78,8 @@ void positive_semidefinite(const Eigen::MatrixXd& m, const char* name) {
   symmetric(m, name);
   const double lo = min_eigenvalue(m);
   if (lo < -semidefinite_tolerance * scale_of(m)) {
-    throw InvalidParameter(name, "must be positive semidefinite, smallest eigenvalue is " +
-                                     num(lo));
+    throw InvalidParameter(name,
+                           "must be positive semidefinite, smallest eigenvalue is " + num(lo));
   }
 }
 
@@ -95,7 +95,8 @@ void hurwitz(const Eigen::MatrixXd& m, const char* name) {
   const double abscissa = spectral_abscissa(m);
   if (!(abscissa < 0.0)) {
     throw InvalidParameter(name, "must be Hurwitz (all eigenvalues with negative real part), "
-                                 "largest real part is " + num(abscissa));
+                                 "largest real part is " +
+                                     num(abscissa));
   }
 }
 
@@ -113,8 +114,8 @@ void band(double lower, double upper, const char* name) {
     throw InvalidParameter(name, "bounds must be finite");
   }
   if (lower > upper) {
-    throw InvalidParameter(name, "lower bound " + num(lower) + " exceeds upper bound " +
-                                     num(upper));
+    throw InvalidParameter(name,
+                           "lower bound " + num(lower) + " exceeds upper bound " + num(upper));
   }
 }
 

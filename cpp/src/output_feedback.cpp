@@ -22,7 +22,8 @@ void check_output_reference(const ReferenceModel& reference) {
   std::string why;
   if (!strictly_positive_real(num, den, &why)) {
     throw InvalidParameter("reference", "W_r(s) must be strictly positive real of relative "
-                                        "degree one: " + why);
+                                        "degree one: " +
+                                            why);
   }
 }
 
@@ -30,7 +31,8 @@ void check_output_plant(const StateSpace& plant, const ReferenceModel& reference
                         bool allow_nonminimum_phase) {
   Eigen::VectorXd num, den;
   transfer_function(plant.A, plant.b, plant.c, num, den);
-  if (num.size() == 1 && num(0) == 0.0) throw InvalidParameter("plant", "transfer function is zero");
+  if (num.size() == 1 && num(0) == 0.0)
+    throw InvalidParameter("plant", "transfer function is zero");
   const Eigen::Index rel = den.size() - num.size();
   if (rel != 1) {
     throw InvalidParameter("plant", "must have relative degree one, has " + std::to_string(rel));
@@ -42,8 +44,10 @@ void check_output_plant(const StateSpace& plant, const ReferenceModel& reference
   const double kp = plant.c.dot(plant.b);
   const double kr = reference.c.dot(reference.b);
   if ((kp / kr > 0.0 ? 1 : -1) != sign) {
-    throw InvalidParameter("sign", "is " + std::to_string(sign) + " but sign(k_p / k_r) of this "
-                                   "plant is " + std::to_string(-sign));
+    throw InvalidParameter("sign", "is " + std::to_string(sign) +
+                                       " but sign(k_p / k_r) of this "
+                                       "plant is " +
+                                       std::to_string(-sign));
   }
 }
 

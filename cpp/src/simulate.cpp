@@ -19,9 +19,10 @@ void throw_diverged(Eigen::Index k, StepStatus status, const SimulationOptions& 
 }
 
 void throw_bad_sample(Eigen::Index k, bool finite, const char* what, double max_abs) {
-  if (!finite) throw SimulationError(k, std::string("the closed loop diverged: non-finite ") + what);
-  throw SimulationError(k, std::string("the closed loop left |") + what + "| <= max_abs = " +
-                               check::num(max_abs));
+  if (!finite)
+    throw SimulationError(k, std::string("the closed loop diverged: non-finite ") + what);
+  throw SimulationError(k, std::string("the closed loop left |") + what +
+                               "| <= max_abs = " + check::num(max_abs));
 }
 
 bool check_run_inputs(bool tube_enabled, const Eigen::Ref<const Eigen::VectorXd>& r,

@@ -61,15 +61,16 @@ bool hurwitz(const Eigen::VectorXd& p) {
 void normalize(Eigen::VectorXd& num, Eigen::VectorXd& den, const char* name) {
   check::finite(num, name);
   check::finite(den, name);
-  if (den.size() == 0 || num.size() == 0) throw InvalidParameter(name, "num and den must be non-empty");
+  if (den.size() == 0 || num.size() == 0)
+    throw InvalidParameter(name, "num and den must be non-empty");
   den = poly::trim(den);
   num = poly::trim(num);
   if (den(0) == 0.0) throw InvalidParameter(name, "den must not be zero");
   if (num.size() == 1 && num(0) == 0.0) throw InvalidParameter(name, "num must not be zero");
   if (num.size() >= den.size()) {
     throw InvalidParameter(name, "must be strictly proper (deg num < deg den), got deg num = " +
-                                     std::to_string(num.size() - 1) + ", deg den = " +
-                                     std::to_string(den.size() - 1));
+                                     std::to_string(num.size() - 1) +
+                                     ", deg den = " + std::to_string(den.size() - 1));
   }
   num /= den(0);
   den /= den(0);
@@ -90,8 +91,8 @@ StateSpace realize(Eigen::VectorXd num, Eigen::VectorXd den, const char* name) {
   return ss;
 }
 
-void transfer_function(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
-                       const Eigen::VectorXd& c, Eigen::VectorXd& num, Eigen::VectorXd& den) {
+void transfer_function(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, const Eigen::VectorXd& c,
+                       Eigen::VectorXd& num, Eigen::VectorXd& den) {
   den = poly::characteristic(A);
   const Eigen::VectorXd shifted = poly::characteristic(A - b * c.transpose());
   num = (shifted - den).tail(den.size() - 1);

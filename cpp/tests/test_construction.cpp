@@ -74,9 +74,8 @@ TEST_CASE("construction: non-Hurwitz A_r") {
   CHECK(thrown_parameter([] {
           tmrac::ReferenceModel(MatrixXd::Constant(1, 1, 0.1), VectorXd::Ones(1));
         }) == "A_r");
-  CHECK(thrown_parameter([] {
-          tmrac::ReferenceModel(MatrixXd::Zero(1, 1), VectorXd::Ones(1));
-        }) == "A_r");
+  CHECK(thrown_parameter([] { tmrac::ReferenceModel(MatrixXd::Zero(1, 1), VectorXd::Ones(1)); }) ==
+        "A_r");
   MatrixXd A(3, 3);  // eigenvalues -1 and +-i: marginal
   A << -1, 0, 0, 0, 0, 1, 0, -1, 0;
   CHECK(thrown_parameter([&] { tmrac::ReferenceModel(A, VectorXd::Ones(3)); }) == "A_r");

@@ -31,8 +31,8 @@ TEST_CASE("solve_lyapunov: scalar case matches P = q / (-2 a)") {
   CHECK(std::abs(P(0, 0) - 0.5) <= 1e-15);
   for (double a : {-0.01, -1.0, -7.5, -300.0}) {
     for (double q : {1e-3, 1.0, 42.0}) {
-      const MatrixXd Pa =
-          tmrac::solve_lyapunov(MatrixXd::Constant(1, 1, a), MatrixXd::Constant(1, 1, q));
+      const MatrixXd Pa = tmrac::solve_lyapunov(MatrixXd::Constant(1, 1, a),
+                                                MatrixXd::Constant(1, 1, q));
       const double expected = q / (-2.0 * a);
       CHECK(std::abs(Pa(0, 0) - expected) <= 1e-14 * expected);
     }
@@ -57,7 +57,8 @@ TEST_CASE("solve_lyapunov: rejects non-Hurwitz A and non-SPD Q") {
   CHECK(parameter_of([&] { tmrac::solve_lyapunov(-I, MatrixXd::Identity(3, 3)); }) == "Q");
 }
 
-TEST_CASE("large order: solve_lyapunov residual and definiteness up to order 200 (O(n^3) Bartels-Stewart)") {
+TEST_CASE("large order: solve_lyapunov residual and definiteness up to order 200 (O(n^3) "
+          "Bartels-Stewart)") {
   // Order 200 was out of reach of the former n^2 x n^2 Kronecker solve (22 GB).
   std::mt19937_64 rng(18);
   for (Eigen::Index n : {20, 60, 200}) {
@@ -72,7 +73,8 @@ TEST_CASE("large order: solve_lyapunov residual and definiteness up to order 200
   }
 }
 
-TEST_CASE("large order: a state-feedback controller of order 200 builds (issue #18: OOM-killed before)") {
+TEST_CASE(
+    "large order: a state-feedback controller of order 200 builds (issue #18: OOM-killed before)") {
   const Eigen::Index n = 200;
   MatrixXd A = -2.0 * MatrixXd::Identity(n, n);
   A.diagonal(1).setConstant(1.0);  // a chain of first-order lags, Hurwitz
@@ -82,5 +84,6 @@ TEST_CASE("large order: a state-feedback controller of order 200 builds (issue #
   p.gamma_i = MatrixXd::Identity(n + 1, n + 1);
   const tmrac::StateFeedbackTMRAC<> ctrl(tmrac::ReferenceModel(A, b), p);
   const MatrixXd& P = ctrl.P();
-  CHECK((A.transpose() * P + P * A + MatrixXd::Identity(n, n)).norm() < 1e-10 * std::sqrt(double(n)));
+  CHECK((A.transpose() * P + P * A + MatrixXd::Identity(n, n)).norm() <
+        1e-10 * std::sqrt(double(n)));
 }

@@ -78,11 +78,11 @@ using Eigen::VectorXd;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-#define CHECK_NO_ALLOCATION()                                   \
-  do {                                                          \
-    INFO("last Eigen assertion: " << nm::last_failure);         \
-    CHECK(nm::eigen_failures == 0);                             \
-    CHECK(nm::new_calls == 0);                                  \
+#define CHECK_NO_ALLOCATION()                           \
+  do {                                                  \
+    INFO("last Eigen assertion: " << nm::last_failure); \
+    CHECK(nm::eigen_failures == 0);                     \
+    CHECK(nm::new_calls == 0);                          \
   } while (0)
 
 double sink = 0.0;
@@ -215,7 +215,8 @@ const Option kOptions[] = {
      }},
     {"e-modification", [](tmrac::AdaptationParameters& p, Eigen::Index) { p.robust.nu = 0.2; }},
     {"dead zone", [](tmrac::AdaptationParameters& p, Eigen::Index) { p.robust.dead_zone = 0.02; }},
-    {"ball", [](tmrac::AdaptationParameters& p, Eigen::Index) {
+    {"ball",
+     [](tmrac::AdaptationParameters& p, Eigen::Index) {
        p.theta0.resize(0);
        p.robust.ball_radius = 1.5;
      }},
@@ -235,7 +236,8 @@ const Option kOptions[] = {
        p.u_max = 1.0;
        p.hedge = false;
      }},
-    {"parametrization 2", [](tmrac::AdaptationParameters& p, Eigen::Index) { p.parametrization = 2; }},
+    {"parametrization 2",
+     [](tmrac::AdaptationParameters& p, Eigen::Index) { p.parametrization = 2; }},
     {"classical (tube off)", [](tmrac::AdaptationParameters& p, Eigen::Index) { p.tube = false; }},
     {"all robust options and a limit",
      [](tmrac::AdaptationParameters& p, Eigen::Index m) {

@@ -31,8 +31,7 @@ struct Counts {
 //! One step of ctrl with plant state x; checks the invariant and the
 //! theta_c update against SPEC §5, and counts how often Pi was active.
 template <class Ctrl>
-double checked_step(Ctrl& ctrl, const VectorXd& x, double r, double h, double gamma_c,
-                    Counts& n) {
+double checked_step(Ctrl& ctrl, const VectorXd& x, double r, double h, double gamma_c, Counts& n) {
   const int s = ctrl.sign();
   const double eps = ctrl.eps();
   const double before = ctrl.theta_c_state();
@@ -61,8 +60,8 @@ TEST_CASE("projection: closed loop, large gamma_c, s (1 + theta_c) >= eps, s = +
     tmrac::LinearPlant<> plant(c.A, c.b, c.p.dt);
     Counts n;
     for (int k = 0; k < 6000; ++k) {
-      const double u = checked_step(ctrl, plant.state(), tt::reference(k * c.p.dt, 3.0),
-                                    c.p.dt, c.p.gamma_c, n);
+      const double u = checked_step(ctrl, plant.state(), tt::reference(k * c.p.dt, 3.0), c.p.dt,
+                                    c.p.gamma_c, n);
       plant.advance(u);
     }
     INFO("s = " << s << ": " << n.projected << " projected, " << n.interior << " interior");
@@ -103,10 +102,9 @@ TEST_CASE("projection: infeasible theta_c0 is clipped into the feasible set (SPE
   // expected = theta_c0 when feasible, else the edge eps - 1 or -1 - eps
   // (to within the rounding that keeps it feasible in floating point).
   const Row rows[] = {
-      {+1, 0.5, 0.0, 0.0},    {+1, 0.5, 0.3, 0.3},     {+1, 0.5, -0.5, -0.5},
-      {+1, 0.5, -0.9, -0.5},  {+1, 0.5, -7.0, -0.5},   {+1, 0.2, -1.0, -0.8},
-      {-1, 0.5, 0.0, -1.5},   {-1, 0.5, -1.2, -1.5},   {-1, 0.5, -1.5, -1.5},
-      {-1, 0.5, -3.0, -3.0},  {-1, 0.25, 2.0, -1.25},
+      {+1, 0.5, 0.0, 0.0},   {+1, 0.5, 0.3, 0.3},   {+1, 0.5, -0.5, -0.5},  {+1, 0.5, -0.9, -0.5},
+      {+1, 0.5, -7.0, -0.5}, {+1, 0.2, -1.0, -0.8}, {-1, 0.5, 0.0, -1.5},   {-1, 0.5, -1.2, -1.5},
+      {-1, 0.5, -1.5, -1.5}, {-1, 0.5, -3.0, -3.0}, {-1, 0.25, 2.0, -1.25},
   };
   for (const Row& row : rows) {
     INFO("s = " << row.s << ", eps = " << row.eps << ", theta_c0 = " << row.theta_c0);
@@ -127,7 +125,8 @@ TEST_CASE("projection: infeasible theta_c0 is clipped into the feasible set (SPE
     const double g = 1.0 + clipped;
     // u_c is evaluated as -v * (1/g): within one rounding of -v/g.
     const double exact = std::clamp(-ctrl.v() / g, -1.0, 1.0);
-    CHECK(std::abs(ctrl.uc() - exact) <= 2.0 * std::numeric_limits<double>::epsilon() * std::abs(exact));
+    CHECK(std::abs(ctrl.uc() - exact) <=
+          2.0 * std::numeric_limits<double>::epsilon() * std::abs(exact));
     CHECK(std::abs(ctrl.u() - (ctrl.v() + g * ctrl.uc())) <= 1e-15 * (1.0 + std::abs(ctrl.v())));
     ctrl.reset();
     CHECK(ctrl.theta_c_state() == clipped);

@@ -20,15 +20,24 @@ struct Storage {
   VectorXd u, ua, uc, S, theta_c;
 
   Storage(Eigen::Index steps, Eigen::Index n)
-      : x(steps, n), xr(steps, n), e(steps, n), lo(steps, n), hi(steps, n),
-        omega(steps, n + 1), theta(steps, n + 1), u(steps), ua(steps), uc(steps), S(steps),
+      : x(steps, n),
+        xr(steps, n),
+        e(steps, n),
+        lo(steps, n),
+        hi(steps, n),
+        omega(steps, n + 1),
+        theta(steps, n + 1),
+        u(steps),
+        ua(steps),
+        uc(steps),
+        S(steps),
         theta_c(steps) {}
 
   tmrac::StateFeedbackRecord record() {
     auto m = [](RowMatrix& a) { return Eigen::Map<RowMatrix>(a.data(), a.rows(), a.cols()); };
     auto v = [](VectorXd& a) { return Eigen::Map<VectorXd>(a.data(), a.size()); };
-    return {m(x), m(xr), m(e), m(lo), m(hi), m(omega), m(theta),
-            v(u), v(ua), v(uc), v(S), v(theta_c)};
+    return {m(x),     m(xr), m(e),  m(lo), m(hi), m(omega),
+            m(theta), v(u),  v(ua), v(uc), v(S),  v(theta_c)};
   }
 };
 
@@ -80,17 +89,17 @@ void check_against_hand_loop(const tt::Case& c, const VectorXd& x0, const Vector
     if (banded) REQUIRE(ctrl.set_band(lo, hi));
     const double u = ctrl.step(x, r(k));
     REQUIRE(ctrl.status() == tmrac::StepStatus::ok);
-    const bool same =
-        tt::bitwise_equal(out.x.row(k).transpose(), x) &&
-        tt::bitwise_equal(out.xr.row(k).transpose(), ctrl.xr()) &&
-        tt::bitwise_equal(out.e.row(k).transpose(), ctrl.e()) &&
-        tt::bitwise_equal(out.lo.row(k).transpose(), edge_lo.state()) &&
-        tt::bitwise_equal(out.hi.row(k).transpose(), edge_hi.state()) &&
-        tt::bitwise_equal(out.omega.row(k).transpose(), ctrl.omega()) &&
-        tt::bitwise_equal(out.theta.row(k).transpose(), ctrl.theta()) &&
-        tt::bitwise_equal(out.u(k), u) && tt::bitwise_equal(out.ua(k), ctrl.ua()) &&
-        tt::bitwise_equal(out.uc(k), ctrl.uc()) && tt::bitwise_equal(out.S(k), ctrl.S()) &&
-        tt::bitwise_equal(out.theta_c(k), ctrl.theta_c());
+    const bool same = tt::bitwise_equal(out.x.row(k).transpose(), x) &&
+                      tt::bitwise_equal(out.xr.row(k).transpose(), ctrl.xr()) &&
+                      tt::bitwise_equal(out.e.row(k).transpose(), ctrl.e()) &&
+                      tt::bitwise_equal(out.lo.row(k).transpose(), edge_lo.state()) &&
+                      tt::bitwise_equal(out.hi.row(k).transpose(), edge_hi.state()) &&
+                      tt::bitwise_equal(out.omega.row(k).transpose(), ctrl.omega()) &&
+                      tt::bitwise_equal(out.theta.row(k).transpose(), ctrl.theta()) &&
+                      tt::bitwise_equal(out.u(k), u) && tt::bitwise_equal(out.ua(k), ctrl.ua()) &&
+                      tt::bitwise_equal(out.uc(k), ctrl.uc()) &&
+                      tt::bitwise_equal(out.S(k), ctrl.S()) &&
+                      tt::bitwise_equal(out.theta_c(k), ctrl.theta_c());
     if (!same && mismatched_rows++ == 0) {
       CHECK_MESSAGE(same, "first mismatching row " << k);
     }

@@ -47,7 +47,8 @@ TEST_CASE("soak: state feedback, 1e8 steps, finite and bounded, no memory growth
   p.gamma_i = 9.0 * MatrixXd::Identity(2, 2);
   p.gamma_p = 0.6 * MatrixXd::Identity(2, 2);
   tmrac::StateFeedbackTMRAC<> ctrl(tmrac::ReferenceModel(MatrixXd::Constant(1, 1, -5.0),
-                                                         VectorXd::Constant(1, 2.0)), p);
+                                                         VectorXd::Constant(1, 2.0)),
+                                   p);
   tmrac::LinearPlant<> plant(MatrixXd::Constant(1, 1, 1.0), VectorXd::Constant(1, 0.5), h);
   const long steps = soak_steps();
   const long rss0 = rss_kib();
@@ -65,7 +66,8 @@ TEST_CASE("soak: state feedback, 1e8 steps, finite and bounded, no memory growth
   }
   const long rss1 = rss_kib();
   std::printf("soak state feedback: %ld steps, max |e| (second half) %.3g, max |u| %.3g, "
-              "RSS %ld -> %ld KiB\n", steps, worst_e, worst_u, rss0, rss1);
+              "RSS %ld -> %ld KiB\n",
+              steps, worst_e, worst_u, rss0, rss1);
   CHECK(finite);
   CHECK(worst_e < 1e-3);  // tracking holds to the end (it converges within seconds)
   CHECK(worst_u < 100.0);
@@ -95,7 +97,8 @@ TEST_CASE("soak: output feedback, 1e8 steps, finite and bounded, no memory growt
   }
   const long rss1 = rss_kib();
   std::printf("soak output feedback: %ld steps, max |e| (second half) %.3g, max |u| %.3g, "
-              "RSS %ld -> %ld KiB\n", steps, worst_e, worst_u, rss0, rss1);
+              "RSS %ld -> %ld KiB\n",
+              steps, worst_e, worst_u, rss0, rss1);
   CHECK(finite);
   CHECK(worst_e < 2e-2);  // transients after each switch of r; about 7e-3 seen
   CHECK(worst_u < 1000.0);

@@ -4,14 +4,20 @@ The controllers and the simulation loop are C++ (``tmrac._core``); this package 
 a thin numpy layer over them.
 """
 
-from ._core import InvalidParameterError, SimulationError, StepStatus, solve_lyapunov, zoh
 from . import interop
+from ._core import InvalidParameterError, SimulationError, StepStatus, solve_lyapunov, zoh
 from ._version import __version__
 from .controllers import BadSampleError, OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant, ReferenceModel
 from .simulation import BatchResult, OutputFeedbackResult, SimulationResult, simulate, simulate_many
 
-_LAZY = ("examples", "plot", "config", "cli", "sweeps")  # plot needs matplotlib: import on first use
+_LAZY = (
+    "examples",
+    "plot",
+    "config",
+    "cli",
+    "sweeps",
+)  # plot needs matplotlib: import on first use
 
 
 def __getattr__(name):

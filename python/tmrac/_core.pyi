@@ -15,14 +15,14 @@ from typing import ClassVar, SupportsFloat, SupportsIndex, SupportsInt
 import numpy
 import numpy.typing
 
+from tmrac._errors import InvalidParameterError as InvalidParameterError
+
 _Float = SupportsFloat | SupportsIndex
 _Int = SupportsInt | SupportsIndex
 _Array = numpy.typing.NDArray[numpy.float64]
 _ArrayLike = numpy.typing.ArrayLike
 
 # ---- exceptions ---------------------------------------------------------------
-
-from tmrac._errors import InvalidParameterError as InvalidParameterError
 
 class SimulationError(RuntimeError): ...
 
@@ -146,7 +146,9 @@ class Progress:
     def steps(self) -> int: ...
 
 class StateFeedbackTMRAC:
-    def __init__(self, A_r: _ArrayLike, b_r: _ArrayLike, params: StateFeedbackParameters) -> None: ...
+    def __init__(
+        self, A_r: _ArrayLike, b_r: _ArrayLike, params: StateFeedbackParameters
+    ) -> None: ...
     def step(self, x: _ArrayLike, r: _Float) -> float: ...
     def _noop(self) -> None: ...
     def reset(self) -> None: ...

@@ -32,5 +32,7 @@ class InvalidParameterError(ValueError):
         self.parameter, self.reason = parameter, reason
 
     def __reduce__(self):
-        return (type(self), (self.parameter, self.reason) if self.parameter is not None
-                else (self.reason,))
+        return (
+            type(self),
+            (self.parameter, self.reason) if self.parameter is not None else (self.reason,),
+        )

@@ -41,15 +41,18 @@ def siso_state_space(sys, name, need_output=True):
     accepted and c is None unless there is exactly one output.
     """
     if not is_control_model(sys):
-        raise InvalidParameterError(f"{name}: expected a control.StateSpace or "
-                                    f"control.TransferFunction, got {type(sys).__name__}")
+        raise InvalidParameterError(
+            f"{name}: expected a control.StateSpace or "
+            f"control.TransferFunction, got {type(sys).__name__}"
+        )
     if not need_output and _is_control(sys, "StateSpace") and sys.ninputs == 1:
         _continuous(sys, name)
         A, B, C = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C))
         return A, B[:, 0], (C[0, :] if C.shape[0] == 1 and not np.any(sys.D) else None)
     if sys.ninputs != 1 or sys.noutputs != 1:
-        raise InvalidParameterError(f"{name}: must be SISO, has {sys.ninputs} inputs and "
-                                    f"{sys.noutputs} outputs")
+        raise InvalidParameterError(
+            f"{name}: must be SISO, has {sys.ninputs} inputs and {sys.noutputs} outputs"
+        )
     _continuous(sys, name)
     if is_transfer_function(sys):
         num = np.atleast_1d(np.asarray(sys.num[0][0], dtype=float))

@@ -57,83 +57,221 @@ def _robust(name, kind, doc, default, **kw):
 
 
 PARAMS = (
-    Param("order", "int", r"""int
+    Param(
+        "order",
+        "int",
+        r"""int
     ``n``, the degree of the plant's denominator.""",
-          field=None, kinds=("output",), expect="must be an integer >= 1"),
-    Param("lam", "vector", r"""array_like, shape (n,)
+        field=None,
+        kinds=("output",),
+        expect="must be an integer >= 1",
+    ),
+    Param(
+        "lam",
+        "vector",
+        r"""array_like, shape (n,)
     :math:`\lambda(s)`, monic Hurwitz of degree ``n - 1`` (highest power first);
-    ``None`` or ``[1]`` for ``n = 1`` (no filters).""", kinds=("output",), sweepable=True),
-    Param("dt", "float", r"""float
-    Controller step :math:`h` [s], > 0."""),
-    Param("tube", "tube", r"""(float, float) or None
+    ``None`` or ``[1]`` for ``n = 1`` (no filters).""",
+        kinds=("output",),
+        sweepable=True,
+    ),
+    Param(
+        "dt",
+        "float",
+        r"""float
+    Controller step :math:`h` [s], > 0.""",
+    ),
+    Param(
+        "tube",
+        "tube",
+        r"""(float, float) or None
     Band :math:`[u_c^-, u_c^+]`. ``None`` gives classical MRAC
-    (:math:`u_c \equiv 0`, :math:`\theta_c` unused).""", sweepable=True),
-    Param("gamma_i", "gain", r"""float or array_like, shape (n+1, n+1)
+    (:math:`u_c \equiv 0`, :math:`\theta_c` unused).""",
+        sweepable=True,
+    ),
+    Param(
+        "gamma_i",
+        "gain",
+        r"""float or array_like, shape (n+1, n+1)
     Integral gain :math:`\Gamma_I = \Gamma_I^T > 0`; a scalar means a multiple of I.""",
-          size="m", sweepable=True),
-    Param("gamma_p", "gain", r"""float or array_like, shape (n+1, n+1)
-    Proportional gain :math:`\Gamma_p = \Gamma_p^T \ge 0`; default 0.""", 0.0, size="m",
-          sweepable=True),
-    Param("gamma_c", "float", r"""float
-    :math:`\theta_c` adaptation gain, > 0; default 1.""", 1.0, sweepable=True),
-    Param("eps", "float", r"""float
-    Lower bound :math:`\epsilon` on :math:`|\theta_r^*|`, > 0; default 0.5.""", 0.5,
-          sweepable=True),
-    Param("Q", "gain", r"""float or array_like, shape (n, n)
+        size="m",
+        sweepable=True,
+    ),
+    Param(
+        "gamma_p",
+        "gain",
+        r"""float or array_like, shape (n+1, n+1)
+    Proportional gain :math:`\Gamma_p = \Gamma_p^T \ge 0`; default 0.""",
+        0.0,
+        size="m",
+        sweepable=True,
+    ),
+    Param(
+        "gamma_c",
+        "float",
+        r"""float
+    :math:`\theta_c` adaptation gain, > 0; default 1.""",
+        1.0,
+        sweepable=True,
+    ),
+    Param(
+        "eps",
+        "float",
+        r"""float
+    Lower bound :math:`\epsilon` on :math:`|\theta_r^*|`, > 0; default 0.5.""",
+        0.5,
+        sweepable=True,
+    ),
+    Param(
+        "Q",
+        "gain",
+        r"""float or array_like, shape (n, n)
     Lyapunov weight :math:`Q = Q^T > 0` in :math:`A_r^T P + P A_r + Q = 0`; default I.""",
-          None, size="n", kinds=("state",), sweepable=True),
-    Param("theta0", "vector", r"""array_like, shape (n+1,), optional
-    Initial integral state :math:`\theta_I(0)`; default 0.""", None, size="m", sweepable=True),
-    Param("theta_c0", "float", r"""float
+        None,
+        size="n",
+        kinds=("state",),
+        sweepable=True,
+    ),
+    Param(
+        "theta0",
+        "vector",
+        r"""array_like, shape (n+1,), optional
+    Initial integral state :math:`\theta_I(0)`; default 0.""",
+        None,
+        size="m",
+        sweepable=True,
+    ),
+    Param(
+        "theta_c0",
+        "float",
+        r"""float
     Initial :math:`\theta_c`, default 0, clipped into :math:`s(1+\theta_c) \ge \epsilon`
-    (SPEC §5); the value used is ``theta_c_state`` after construction.""", 0.0, sweepable=True),
-    Param("sign", "int", r"""{+1, -1}
+    (SPEC §5); the value used is ``theta_c_state`` after construction.""",
+        0.0,
+        sweepable=True,
+    ),
+    Param(
+        "sign",
+        "int",
+        r"""{+1, -1}
     :math:`s = \mathrm{sign}(\theta_r^*)` (output feedback: :math:`\mathrm{sign}(k_p / k_r)`);
-    default +1.""", 1, sweepable=True, expect="must be +1 or -1"),
-    Param("xr0", "vector", r"""array_like, shape (n,), optional
-    Initial reference state; default 0.""", None, size="nr", sweepable=True),
-    Param("strict", "bool", r"""bool
+    default +1.""",
+        1,
+        sweepable=True,
+        expect="must be +1 or -1",
+    ),
+    Param(
+        "xr0",
+        "vector",
+        r"""array_like, shape (n,), optional
+    Initial reference state; default 0.""",
+        None,
+        size="nr",
+        sweepable=True,
+    ),
+    Param(
+        "strict",
+        "bool",
+        r"""bool
     If true, :meth:`step` raises :class:`BadSampleError` for a sample it rejects
     (non-finite input or output) instead of only setting ``status``; the state is
-    untouched either way. Default false: the real-time call never raises.""", False,
-          field=None, in_config=False),
-    _robust("parametrization", "int", r"""{1, 2}
+    untouched either way. Default false: the real-time call never raises.""",
+        False,
+        field=None,
+        in_config=False,
+    ),
+    _robust(
+        "parametrization",
+        "int",
+        r"""{1, 2}
     1 (default): :math:`u_c` in the regressor through :math:`\theta_c` (Theorems 1, 2).
     2: :math:`u_c` treated as a bounded disturbance (Section 4.8 (ii)): no
     :math:`\theta_c`, no projection, :math:`u_a = \theta^T\omega`,
-    :math:`u_c = \mathrm{clamp}(-u_a, u_c^-, u_c^+)`.""", 1, expect="must be 1 or 2"),
-    _robust("sigma", "float", r"""float
+    :math:`u_c = \mathrm{clamp}(-u_a, u_c^-, u_c^+)`.""",
+        1,
+        expect="must be 1 or 2",
+    ),
+    _robust(
+        "sigma",
+        "float",
+        r"""float
     Fixed :math:`\sigma`-modification: :math:`-\sigma\Gamma_I\theta_I` in
-    :math:`\dot\theta_I`; default 0 (off).""", 0.0, field="robust.sigma"),
-    _robust("sigma0", "float", r"""float
+    :math:`\dot\theta_I`; default 0 (off).""",
+        0.0,
+        field="robust.sigma",
+    ),
+    _robust(
+        "sigma0",
+        "float",
+        r"""float
     Switching :math:`\sigma`: leakage 0 while :math:`|\theta_I| \le M_0`, rising linearly to
-    :math:`\sigma_0` at :math:`2M_0`, :math:`\sigma_0` beyond; ``sigma0 = 0`` is off.""", 0.0,
-            field="robust.sigma0"),
-    _robust("M0", "float", r"""float
-    The threshold :math:`M_0` of switching :math:`\sigma`.""", 0.0, field="robust.M0"),
-    _robust("nu", "float", r"""float
-    e-modification: leakage :math:`\nu|S|` (``|e|`` for output feedback); default 0.""", 0.0,
-            field="robust.nu"),
-    _robust("dead_zone", "float", r"""float
+    :math:`\sigma_0` at :math:`2M_0`, :math:`\sigma_0` beyond; ``sigma0 = 0`` is off.""",
+        0.0,
+        field="robust.sigma0",
+    ),
+    _robust(
+        "M0",
+        "float",
+        r"""float
+    The threshold :math:`M_0` of switching :math:`\sigma`.""",
+        0.0,
+        field="robust.M0",
+    ),
+    _robust(
+        "nu",
+        "float",
+        r"""float
+    e-modification: leakage :math:`\nu|S|` (``|e|`` for output feedback); default 0.""",
+        0.0,
+        field="robust.nu",
+    ),
+    _robust(
+        "dead_zone",
+        "float",
+        r"""float
     :math:`g_0 \ge 0`: the adaptation (both :math:`\theta_I` and :math:`\theta_c`) sees
-    :math:`S \mp g_0` outside :math:`|S| \le g_0` and 0 inside; default 0.""", 0.0,
-            field="robust.dead_zone"),
-    _robust("theta_max", "float", r"""float
+    :math:`S \mp g_0` outside :math:`|S| \le g_0` and 0 inside; default 0.""",
+        0.0,
+        field="robust.dead_zone",
+    ),
+    _robust(
+        "theta_max",
+        "float",
+        r"""float
     Projection of :math:`\theta_I` onto the ball :math:`|\theta_I| \le M` after each
-    update; default ``inf`` (off). ``theta0`` must lie inside.""", np.inf,
-            field="robust.ball_radius"),
-    _robust("theta_box", "box", r"""(lower, upper), optional
+    update; default ``inf`` (off). ``theta0`` must lie inside.""",
+        np.inf,
+        field="robust.ball_radius",
+    ),
+    _robust(
+        "theta_box",
+        "box",
+        r"""(lower, upper), optional
     Projection of :math:`\theta_I` onto a box (component-wise clip), arrays of size m.""",
-            None, size="m", field=("robust.box_lower", "robust.box_upper"), in_config=False),
-    _robust("u_max", "float", r"""float
+        None,
+        size="m",
+        field=("robust.box_lower", "robust.box_upper"),
+        in_config=False,
+    ),
+    _robust(
+        "u_max",
+        "float",
+        r"""float
     Actuator limit: the returned ``u`` is clipped to :math:`|u| \le u_{max}`; default inf.
-    ``u_command`` holds the value before the limit.""", np.inf),
-    _robust("hedge", "bool", r"""bool
+    ``u_command`` holds the value before the limit.""",
+        np.inf,
+    ),
+    _robust(
+        "hedge",
+        "bool",
+        r"""bool
     With a finite ``u_max``: add :math:`(u - u_{command})/\hat\theta_r` to the reference
     model's input, so the tracking error the adaptation sees excludes what the actuator
     could not deliver (pseudo-control hedging). :math:`\hat\theta_r = 1 + \theta_c` when
     :math:`\theta_c` is adapted, else the r-gain clipped to :math:`s\hat\theta_r \ge
-    \epsilon`. Default true.""", True),
+    \epsilon`. Default true.""",
+        True,
+    ),
 )
 BY_NAME = {p.name: p for p in PARAMS}
 
@@ -148,8 +286,13 @@ def signature(kind):
     P = inspect.Parameter
     out = [P("self", P.POSITIONAL_OR_KEYWORD), P("reference", P.POSITIONAL_OR_KEYWORD)]
     for p in params(kind):
-        out.append(P(p.name, P.KEYWORD_ONLY if p.keyword_only else P.POSITIONAL_OR_KEYWORD,
-                     default=p.default))
+        out.append(
+            P(
+                p.name,
+                P.KEYWORD_ONLY if p.keyword_only else P.POSITIONAL_OR_KEYWORD,
+                default=p.default,
+            )
+        )
     return inspect.Signature(out)
 
 
@@ -175,6 +318,7 @@ def sweepable(kind):
 
 # --- conversion ---------------------------------------------------------------------------------
 
+
 def tube(value, name="tube"):
     """``None``, or ``(lower, upper)`` as floats."""
     if value is None:
@@ -182,8 +326,9 @@ def tube(value, name="tube"):
     try:
         lower, upper = value
     except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(name, f"expected (lower, upper) or None, got {value!r}") \
-            from exc
+        raise InvalidParameterError(
+            name, f"expected (lower, upper) or None, got {value!r}"
+        ) from exc
     return (_arrays.scalar(name, lower), _arrays.scalar(name, upper))
 
 
@@ -191,8 +336,11 @@ def integer(name, value, expect, floats=True):
     """``value`` as an int if it is an integral number (not a bool; a float only if
     ``floats``)."""
     types = (int, np.integer) + ((float, np.floating) if floats else ())
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, types) \
-            or not float(value).is_integer():
+    if (
+        isinstance(value, (bool, np.bool_))
+        or not isinstance(value, types)
+        or not float(value).is_integer()
+    ):
         raise InvalidParameterError(name, f"{expect}, got {value!r}")
     return int(value)
 
@@ -220,8 +368,10 @@ def convert(p, value, sizes):
         lower, upper = value
     except (TypeError, ValueError) as exc:
         raise InvalidParameterError(p.name, "expected (lower, upper)") from exc
-    return (_arrays.vector(f"{p.name} lower", np.broadcast_to(lower, (size,)), size),
-            _arrays.vector(f"{p.name} upper", np.broadcast_to(upper, (size,)), size))
+    return (
+        _arrays.vector(f"{p.name} lower", np.broadcast_to(lower, (size,)), size),
+        _arrays.vector(f"{p.name} upper", np.broadcast_to(upper, (size,)), size),
+    )
 
 
 def core_parameters(kind, values, **sizes):
@@ -232,14 +382,16 @@ def core_parameters(kind, values, **sizes):
         if p.target is None:
             continue
         value = convert(p, values[p.name], sizes)
-        for target, v in zip(*((p.target, value) if isinstance(p.target, tuple)
-                               else ((p.target,), (value,)))):
+        for target, v in zip(
+            *((p.target, value) if isinstance(p.target, tuple) else ((p.target,), (value,)))
+        ):
             obj, _, attr = target.rpartition(".")
             setattr(getattr(out, obj) if obj else out, attr, v)
     return out
 
 
 # --- docstrings ---------------------------------------------------------------------------------
+
 
 def docs(names, indent="    "):
     """The numpydoc entries of the parameters ``names``, indented for a class docstring."""

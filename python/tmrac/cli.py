@@ -54,6 +54,7 @@ def _progress(args, message):
 
 # --- writing results ----------------------------------------------------------------------------
 
+
 def result_columns(res):
     """``(names, columns)`` of a SimulationResult/OutputFeedbackResult: every per-step array,
     in field order, ``(N, k)`` arrays split into ``name_0 .. name_{k-1}``."""
@@ -76,8 +77,9 @@ def result_columns(res):
 
 def _write_csv(path, names, cols):
     # %.17g round-trips doubles, so the CSV holds the same numbers as the NPZ.
-    np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(names),
-               comments="", fmt="%.17g")
+    np.savetxt(
+        path, np.column_stack(cols), delimiter=",", header=",".join(names), comments="", fmt="%.17g"
+    )
 
 
 def write_result(res, outdir, name, extra=None):
@@ -91,10 +93,14 @@ def write_result(res, outdir, name, extra=None):
         More entries for the NPZ (e.g. the config text).
     """
     npz, csv = os.path.join(outdir, name + ".npz"), os.path.join(outdir, name + ".csv")
-    arrays = {f.name: getattr(res, f.name) for f in dataclasses.fields(res)
-              if isinstance(getattr(res, f.name), np.ndarray)}
-    np.savez(npz, **arrays, dt=res.dt, tube=res.tube, record_every=res.record_every,
-             **(extra or {}))
+    arrays = {
+        f.name: getattr(res, f.name)
+        for f in dataclasses.fields(res)
+        if isinstance(getattr(res, f.name), np.ndarray)
+    }
+    np.savez(
+        npz, **arrays, dt=res.dt, tube=res.tube, record_every=res.record_every, **(extra or {})
+    )
     _write_csv(csv, *result_columns(res))
     return [npz, csv]
 
@@ -144,6 +150,7 @@ def _report(written):
 
 # --- commands -----------------------------------------------------------------------------------
 
+
 def _cmd_example(args):
     from . import examples
 
@@ -162,18 +169,25 @@ def _cmd_example(args):
     for base, cmp in items:
         written += write_result(cmp.tube, args.outdir, base + "_tube")
         written += write_result(cmp.classical, args.outdir, base + "_classical")
-    _progress(args, f"{args.command}: done in {time.perf_counter() - start:.2f} s "
-                    "(runs, figures and data)")
+    _progress(
+        args,
+        f"{args.command}: done in {time.perf_counter() - start:.2f} s (runs, figures and data)",
+    )
     _report(written)
     return 0
 
 
 def _describe(cfg):
     band = f"tube [{cfg.tube[0]:g}, {cfg.tube[1]:g}]" if cfg.tube else "classical MRAC"
-    r = f"{cfg.r.value:g}" if cfg.r.is_constant else \
-        cfg.r.kind + "(" + ", ".join(f"{k}={v:g}" for k, v in cfg.r.params.items()) + ")"
-    return (f"{cfg.kind} feedback, order {cfg.plant.order}, {band}, dt = {cfg.dt:g}, "
-            f"{cfg.n_steps} steps (t_final = {cfg.t_final:g} s), r = {r}")
+    r = (
+        f"{cfg.r.value:g}"
+        if cfg.r.is_constant
+        else cfg.r.kind + "(" + ", ".join(f"{k}={v:g}" for k, v in cfg.r.params.items()) + ")"
+    )
+    return (
+        f"{cfg.kind} feedback, order {cfg.plant.order}, {band}, dt = {cfg.dt:g}, "
+        f"{cfg.n_steps} steps (t_final = {cfg.t_final:g} s), r = {r}"
+    )
 
 
 def _bar(done, total, width=30):
@@ -189,8 +203,9 @@ def _timed(args, label, fn):
 
     def progress(done, total):
         if live:
-            print(f"\rtmrac: {label}: {_bar(done, total)} steps", end="", file=sys.stderr,
-                  flush=True)
+            print(
+                f"\rtmrac: {label}: {_bar(done, total)} steps", end="", file=sys.stderr, flush=True
+            )
 
     out = fn(progress if live else None)
     if live:
@@ -214,10 +229,15 @@ def _check_size(cfg, ctrl):
 
     samples = np.empty(1)  # stands for the config's sampled signals in the count
     try:
-        run_memory(cfg.plant, ctrl, cfg.t_final, r=cfg.r.value if cfg.r.is_constant else samples,
-                   d=cfg.d.value if cfg.d.is_constant else samples,
-                   record_every=cfg.record_every,
-                   extra_inputs=1 + (not cfg.r.is_constant) + (not cfg.d.is_constant))
+        run_memory(
+            cfg.plant,
+            ctrl,
+            cfg.t_final,
+            r=cfg.r.value if cfg.r.is_constant else samples,
+            d=cfg.d.value if cfg.d.is_constant else samples,
+            record_every=cfg.record_every,
+            extra_inputs=1 + (not cfg.r.is_constant) + (not cfg.d.is_constant),
+        )
     except InvalidParameterError as exc:
         raise cfg.invalid(exc) from exc
 
@@ -233,8 +253,7 @@ def _cmd_run(args):
         return _run_sweep(cfg, args, stem, plot)
     ctrl = cfg.controller()
     _check_size(cfg, ctrl)
-    res = _timed(args, f"{stem}: {cfg.n_steps} steps",
-                 lambda p: cfg.simulate(ctrl, progress=p))
+    res = _timed(args, f"{stem}: {cfg.n_steps} steps", lambda p: cfg.simulate(ctrl, progress=p))
     label = "tube" if cfg.tube else "classical"
     print(f"{stem}: {_describe(cfg)}")
     print(_summary_table({label: res}))
@@ -242,10 +261,18 @@ def _cmd_run(args):
     written = write_result(res, args.outdir, stem, {"config": _config_text(args.config)})
     if plot:
         tplot = _pyplot()
-        _save(tplot.tube_comparison(res, title=f"{stem}: {label}"), args.outdir,
-              f"{stem}_tube.png", written)
-        _save(tplot.regressor_and_gains(res, title=f"{stem} ({label} run)"),
-              args.outdir, f"{stem}_gains.png", written)
+        _save(
+            tplot.tube_comparison(res, title=f"{stem}: {label}"),
+            args.outdir,
+            f"{stem}_tube.png",
+            written,
+        )
+        _save(
+            tplot.regressor_and_gains(res, title=f"{stem} ({label} run)"),
+            args.outdir,
+            f"{stem}_gains.png",
+            written,
+        )
     _report(written)
     return 0
 
@@ -263,8 +290,9 @@ def _cmd_compare(args):
     stem = _stem(args.config)
     tube_ctrl = cfg.controller()
     _check_size(cfg, tube_ctrl)
-    tube = _timed(args, f"{stem} (tube): {cfg.n_steps} steps",
-                  lambda p: cfg.simulate(tube_ctrl, progress=p))
+    tube = _timed(
+        args, f"{stem} (tube): {cfg.n_steps} steps", lambda p: cfg.simulate(tube_ctrl, progress=p)
+    )
     if cfg.r.is_constant:
         # The paper's fair comparison: the classical reference is r + u_c(T), so both runs
         # settle on the same reference trajectory. tube_ctrl.uc is the last step's u_c, also
@@ -274,9 +302,11 @@ def _cmd_compare(args):
     else:
         r_classical = None  # a time-varying r has no single adjusted value: same r for both
         note = f"classical run with the same {cfg.r.kind} r (no adjustment for a varying r)"
-    classical = _timed(args, f"{stem} (classical): {cfg.n_steps} steps",
-                       lambda p: cfg.simulate(cfg.controller(tube=None), r=r_classical,
-                                              progress=p))
+    classical = _timed(
+        args,
+        f"{stem} (classical): {cfg.n_steps} steps",
+        lambda p: cfg.simulate(cfg.controller(tube=None), r=r_classical, progress=p),
+    )
     table = _summary_table({"tube": tube, "classical": classical})
     print(f"{stem}: {_describe(cfg)}")
     print(f"({note})")
@@ -289,13 +319,20 @@ def _cmd_compare(args):
     written.append(text)
     config = _config_text(args.config)
     written += write_result(tube, args.outdir, f"{stem}_tube", {"config": config})
-    written += write_result(classical, args.outdir, f"{stem}_classical",
-                            {"config": config,
-                             "r_adjusted": np.nan if r_classical is None else r_classical})
+    written += write_result(
+        classical,
+        args.outdir,
+        f"{stem}_classical",
+        {"config": config, "r_adjusted": np.nan if r_classical is None else r_classical},
+    )
     if plot:
         tplot = _pyplot()
-        _save(tplot.tube_comparison(tube, classical, title=f"{stem}: tube vs classical MRAC"),
-              args.outdir, f"{stem}_compare.png", written)
+        _save(
+            tplot.tube_comparison(tube, classical, title=f"{stem}: tube vs classical MRAC"),
+            args.outdir,
+            f"{stem}_compare.png",
+            written,
+        )
     _report(written)
     return 0
 
@@ -306,8 +343,11 @@ def _run_sweep(cfg, args, stem, plot):
     sw = cfg.sweep
     total = len(sw.values)
     start = time.perf_counter()
-    _progress(args, f"{stem}: sweep of {sw.parameter} over {total} cases, {cfg.n_steps} steps "
-                    f"each, {sw.chunk} per batch")
+    _progress(
+        args,
+        f"{stem}: sweep of {sw.parameter} over {total} cases, {cfg.n_steps} steps "
+        f"each, {sw.chunk} per batch",
+    )
 
     def progress(done, cases):
         _progress(args, f"{stem}: {_bar(done, cases)} cases ({time.perf_counter() - start:.2f} s)")
@@ -317,21 +357,33 @@ def _run_sweep(cfg, args, stem, plot):
 
     print(f"{stem}: {_describe(cfg)}")
     print(f"sweep of controller.{sw.parameter} over {total} values")
-    head = (f"{'case':<6}{sw.parameter:>20}{'∫u² total':>14}{'peak |u|':>12}{'final |e|':>12}"
-            f"{'rms e':>12}")
+    head = (
+        f"{'case':<6}{sw.parameter:>20}{'∫u² total':>14}{'peak |u|':>12}{'final |e|':>12}"
+        f"{'rms e':>12}"
+    )
     lines = [head, "-" * len(head)]
     for i, v in enumerate(res.values):
         shown = "false" if v is None else (f"{v:g}" if isinstance(v, float) else str(v))
-        lines.append(f"{i:<6}{shown[:19]:>20}{metrics['effort'][i]:>14.4f}"
-                     f"{metrics['peak_abs_u'][i]:>12.4f}{metrics['final_abs_e'][i]:>12.2e}"
-                     f"{metrics['rms_e'][i]:>12.2e}")
+        lines.append(
+            f"{i:<6}{shown[:19]:>20}{metrics['effort'][i]:>14.4f}"
+            f"{metrics['peak_abs_u'][i]:>12.4f}{metrics['final_abs_e'][i]:>12.2e}"
+            f"{metrics['rms_e'][i]:>12.2e}"
+        )
     print("\n".join(lines))
     print()
 
     npz = os.path.join(args.outdir, f"{stem}_sweep.npz")
     extra = {} if values is None else {"values": values}
-    np.savez(npz, t=res.t, dt=res.dt, parameter=np.array(sw.parameter), **metrics, **res.signals,
-             **extra, config=_config_text(args.config))
+    np.savez(
+        npz,
+        t=res.t,
+        dt=res.dt,
+        parameter=np.array(sw.parameter),
+        **metrics,
+        **res.signals,
+        **extra,
+        config=_config_text(args.config),
+    )
     names, cols = ["case"], [np.arange(total, dtype=float)]
     if values is not None:
         flat = values.reshape(total, -1)
@@ -348,40 +400,54 @@ def _run_sweep(cfg, args, stem, plot):
     written = [npz, csv]
     if plot:
         _pyplot()
-        _save(plot_sweep(res, title=f"{stem}: sweep of {sw.parameter}"), args.outdir,
-              f"{stem}_sweep.png", written)
+        _save(
+            plot_sweep(res, title=f"{stem}: sweep of {sw.parameter}"),
+            args.outdir,
+            f"{stem}_sweep.png",
+            written,
+        )
     _report(written)
     return 0
 
 
 # --- entry point --------------------------------------------------------------------------------
 
+
 def _parser():
-    parser = _Parser(prog="tmrac", description="Tube Model Reference Adaptive Control: the "
-                                               "paper's examples and runs described by TOML "
-                                               "files.")
+    parser = _Parser(
+        prog="tmrac",
+        description="Tube Model Reference Adaptive Control: the "
+        "paper's examples and runs described by TOML "
+        "files.",
+    )
     parser.add_argument("--version", action="version", version=f"tmrac {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     def common(p):
-        p.add_argument("--outdir", default="out", help="where data and figures go "
-                                                       "(default: out)")
+        p.add_argument("--outdir", default="out", help="where data and figures go (default: out)")
         p.add_argument("--no-plot", action="store_true", help="write the data, no figures")
         p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
-    for name, what in (("example1", "Example 1 (state feedback, r = +3 and -3; Figs. 2-4)"),
-                       ("example2", "Example 2 (output feedback, r = -2; Fig. 5)")):
+    for name, what in (
+        ("example1", "Example 1 (state feedback, r = +3 and -3; Figs. 2-4)"),
+        ("example2", "Example 2 (output feedback, r = -2; Fig. 5)"),
+    ):
         common(sub.add_parser(name, help=what, description=what))
-    p = sub.add_parser("run", help="run a TOML config (a [sweep] table runs every value)",
-                       description="Run the config; with a [sweep] table, run the swept "
-                                   "controllers in batches (simulate_many) with progress.")
+    p = sub.add_parser(
+        "run",
+        help="run a TOML config (a [sweep] table runs every value)",
+        description="Run the config; with a [sweep] table, run the swept "
+        "controllers in batches (simulate_many) with progress.",
+    )
     p.add_argument("config", help="the TOML file")
     common(p)
     p = sub.add_parser(
-        "compare", help="a TOML config with its tube and as classical MRAC",
+        "compare",
+        help="a TOML config with its tube and as classical MRAC",
         description="Run the config with its tube and as classical MRAC. With a constant r "
-                    "the classical run gets the adjusted reference r + u_c(T) of the tube run "
-                    "(as the paper does); with a time-varying r both runs get the same r.")
+        "the classical run gets the adjusted reference r + u_c(T) of the tube run "
+        "(as the paper does); with a time-varying r both runs get the same r.",
+    )
     p.add_argument("config", help="the TOML file")
     common(p)
     return parser
@@ -393,13 +459,18 @@ def main(argv=None) -> int:
     try:
         args = parser.parse_args(argv)
         if args.command is None:
-            raise _UsageError("tmrac: a command is required: example1, example2, run or "
-                              "compare (see --help)")
+            raise _UsageError(
+                "tmrac: a command is required: example1, example2, run or compare (see --help)"
+            )
     except _UsageError as exc:
         print(f"{exc}", file=sys.stderr)
         return 2
-    commands = {"example1": _cmd_example, "example2": _cmd_example, "run": _cmd_run,
-                "compare": _cmd_compare}
+    commands = {
+        "example1": _cmd_example,
+        "example2": _cmd_example,
+        "run": _cmd_run,
+        "compare": _cmd_compare,
+    }
     try:
         # Every non-finite value a config can produce is refused by name (config or simulate);
         # numpy's overflow warnings on the way would only add lines to that one-line error.
@@ -409,8 +480,11 @@ def main(argv=None) -> int:
         print("tmrac: interrupted", file=sys.stderr)
         return 130
     except ConfigError as exc:
-        where = f"{args.config}: " if getattr(args, "config", None) and \
-            not str(exc).startswith(str(args.config)) else ""
+        where = (
+            f"{args.config}: "
+            if getattr(args, "config", None) and not str(exc).startswith(str(args.config))
+            else ""
+        )
         print(f"tmrac: error: {where}{exc}", file=sys.stderr)
         return 2
     except InvalidParameterError as exc:  # a bad setting that the config did not catch
@@ -420,8 +494,10 @@ def main(argv=None) -> int:
         print(f"tmrac: simulation error: {exc}", file=sys.stderr)
         return 1
     except _NeedsMatplotlib:
-        print("tmrac: error: figures need matplotlib (pip install 'tmrac[plot]'), "
-              "or pass --no-plot", file=sys.stderr)
+        print(
+            "tmrac: error: figures need matplotlib (pip install 'tmrac[plot]'), or pass --no-plot",
+            file=sys.stderr,
+        )
         return 1
     except OSError as exc:
         print(f"tmrac: error: {exc}", file=sys.stderr)

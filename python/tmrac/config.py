@@ -137,7 +137,7 @@ class _Lines:
                 continue
             path = table + _split_dotted(m.group(1))
             self._where.setdefault(path, no)
-            rest = line[m.end():]
+            rest = line[m.end() :]
             if rest.lstrip().startswith("{"):
                 for km in _INLINE_KEY.finditer(rest):
                     self._where.setdefault(path + (km.group(1),), no)
@@ -158,6 +158,7 @@ class _Lines:
 
 
 # --- reading values -----------------------------------------------------------------------------
+
 
 def _type_name(value):
     if isinstance(value, bool):
@@ -222,8 +223,11 @@ class _Reader:
             where = self.lines.line(path)
             at = f"table [{'.'.join(path)}]" + (f" at line {where}" if where else "")
             why = f"; {why}" if why else ""
-            raise ConfigError(f"{'.'.join(path + (key,))}: missing required field (in {at}){why}",
-                              key=".".join(path + (key,)), line=where)
+            raise ConfigError(
+                f"{'.'.join(path + (key,))}: missing required field (in {at}){why}",
+                key=".".join(path + (key,)),
+                line=where,
+            )
         return table[key]
 
     def number(self, path, value):
@@ -246,8 +250,11 @@ class _Reader:
             raise self.error(path, f"expected a string, got {_type_name(value)}")
         if value not in choices:
             close = difflib.get_close_matches(value, choices, n=1)
-            raise self.error(path, f"must be one of {', '.join(map(repr, choices))}, got {value!r}",
-                             repr(close[0]) if close else None)
+            raise self.error(
+                path,
+                f"must be one of {', '.join(map(repr, choices))}, got {value!r}",
+                repr(close[0]) if close else None,
+            )
         return value
 
     def vector(self, path, value):
@@ -271,8 +278,9 @@ class _Reader:
         if _is_number(value):
             return float(value)
         if not _is_numeric(value, 2):
-            raise self.error(path, f"expected a number or an array of arrays of numbers, "
-                                   f"got {value!r}")
+            raise self.error(
+                path, f"expected a number or an array of arrays of numbers, got {value!r}"
+            )
         return value
 
     def tube(self, path, value):
@@ -286,12 +294,18 @@ class _Reader:
 # tmrac's InvalidParameterError names the parameter (exc.parameter); these map those names
 # back to config keys.
 _TMRAC_NAMES = {
-    "A_r": ("reference", "A"), "b_r": ("reference", "b"), "c_r": ("reference", "c"),
-    "reference": ("reference",), "plant": ("plant",),
+    "A_r": ("reference", "A"),
+    "b_r": ("reference", "b"),
+    "c_r": ("reference", "c"),
+    "reference": ("reference",),
+    "plant": ("plant",),
     **{k: ("controller", k) for kind in ("state", "output") for k in _params.config_keys(kind)},
-    **{k: ("run", k) for k in ("t_final", "r", "d", "record_every", "max_abs",
-                               "allow_nonminimum_phase")},
-    "signals": ("sweep", "signals"), "n_threads": ("sweep", "n_threads"),
+    **{
+        k: ("run", k)
+        for k in ("t_final", "r", "d", "record_every", "max_abs", "allow_nonminimum_phase")
+    },
+    "signals": ("sweep", "signals"),
+    "n_threads": ("sweep", "n_threads"),
 }
 
 
@@ -378,8 +392,9 @@ def _signal(reader, path, value):
     if _is_number(value):
         return Signal("constant", {"value": float(value)})
     if not isinstance(value, dict):
-        raise reader.error(path, f"expected a number or a table with a kind, got "
-                                 f"{_type_name(value)}")
+        raise reader.error(
+            path, f"expected a number or a table with a kind, got {_type_name(value)}"
+        )
     kind = reader.string(path + ("kind",), reader.require(value, path, "kind"), list(_SIGNALS))
     required, optional = _SIGNALS[kind]
     reader.check_keys(path, value, {"kind", *required, *optional}, f"key for kind {kind!r}")
@@ -514,11 +529,17 @@ class Config:
         ctrl = self.controller() if ctrl is None else ctrl
         r = self.r.for_simulate(t) if r is None else r
         try:
-            return simulate(self.plant, ctrl, r=r, t_final=self.t_final,
-                            d=self.d.for_simulate(t), record_every=self.record_every,
-                            max_abs=self.max_abs,
-                            allow_nonminimum_phase=self.allow_nonminimum_phase,
-                            progress=progress)
+            return simulate(
+                self.plant,
+                ctrl,
+                r=r,
+                t_final=self.t_final,
+                d=self.d.for_simulate(t),
+                record_every=self.record_every,
+                max_abs=self.max_abs,
+                allow_nonminimum_phase=self.allow_nonminimum_phase,
+                progress=progress,
+            )
         except InvalidParameterError as exc:
             raise self.invalid(exc) from exc
 
@@ -534,15 +555,17 @@ class Config:
                 else:
                     out.append(self.controller(**{name: value}))
             except InvalidParameterError as exc:
-                raise self._reader.error(("sweep", "values"), f"[{i}] = {value!r}: {exc}") \
-                    from exc
+                raise self._reader.error(("sweep", "values"), f"[{i}] = {value!r}: {exc}") from exc
         return out
 
     def error(self, key, message) -> ConfigError:
         """A ConfigError for the dotted ``key`` of this config, with its line when known."""
         path = tuple(key.split(".")) if key else ()
-        return self._reader.error(path, message) if self._reader else ConfigError(
-            f"{key}: {message}" if key else message, key=key or None)
+        return (
+            self._reader.error(path, message)
+            if self._reader
+            else ConfigError(f"{key}: {message}" if key else message, key=key or None)
+        )
 
     def invalid(self, exc):
         """The ConfigError for a tmrac InvalidParameterError raised while running this config."""
@@ -617,8 +640,9 @@ def parse_config(text, source="<string>") -> Config:
         reference, ...).
     """
     if tomllib is None:
-        raise ModuleNotFoundError("reading TOML on Python < 3.11 needs the tomli package "
-                                  "(pip install tomli)")
+        raise ModuleNotFoundError(
+            "reading TOML on Python < 3.11 needs the tomli package (pip install tomli)"
+        )
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -633,8 +657,9 @@ def parse_config(text, source="<string>") -> Config:
     sweep_t = rd.table(data, ("sweep",), required=False)
 
     # The kind decides which controller keys exist, so it comes before the key check.
-    kind = rd.string(("controller", "kind"), rd.require(ctrl_t, ("controller",), "kind"),
-                     ["state", "output"])
+    kind = rd.string(
+        ("controller", "kind"), rd.require(ctrl_t, ("controller",), "kind"), ["state", "output"]
+    )
     other = "output" if kind == "state" else "state"
     for key in set(_controller_keys(other)) - set(_controller_keys(kind)):
         if key in ctrl_t:
@@ -653,10 +678,20 @@ def parse_config(text, source="<string>") -> Config:
     sweep = _sweep(rd, sweep_t, kind) if sweep_t is not None else None
     if sweep is not None and "record_every" in run:
         # simulate_many keeps every step; silently ignoring the key would mislead.
-        raise rd.error(("run", "record_every"), "not used by a [sweep] (simulate_many keeps "
-                                                "every step)")
-    cfg = Config(source=source, plant=plant, reference=reference, kind=kind, params=params,
-                 tube=tube, sweep=sweep, _reader=rd, **run)
+        raise rd.error(
+            ("run", "record_every"), "not used by a [sweep] (simulate_many keeps every step)"
+        )
+    cfg = Config(
+        source=source,
+        plant=plant,
+        reference=reference,
+        kind=kind,
+        params=params,
+        tube=tube,
+        sweep=sweep,
+        _reader=rd,
+        **run,
+    )
     # Build the controller(s) once now, so bad gains are reported before anything runs.
     try:
         cfg.controller()
@@ -673,16 +708,19 @@ def _model(rd, section, table, kind):
     tf, ss = "num" in table or "den" in table, "A" in table or "b" in table
     if tf and ss:
         key = "num" if "num" in table else "den"
-        raise rd.error(path + (key,), "give either A, b (state space) or num, den "
-                                      "(transfer function), not both")
+        raise rd.error(
+            path + (key,),
+            "give either A, b (state space) or num, den (transfer function), not both",
+        )
     if not tf and not ss:  # report A as missing, with the alternative
         rd.require(table, path, "A", "give A, b (state space) or num, den (transfer function)")
     names = _PLANT_KEYS if section == "plant" else _REFERENCE_KEYS
     try:
         if tf:
             if "c" in table:
-                raise rd.error(path + ("c",), "not used with num, den (the transfer function "
-                                              "gives the output)")
+                raise rd.error(
+                    path + ("c",), "not used with num, den (the transfer function gives the output)"
+                )
             num = rd.vector(path + ("num",), rd.require(table, path, "num"))
             den = rd.vector(path + ("den",), rd.require(table, path, "den"))
             if section == "plant":
@@ -692,8 +730,9 @@ def _model(rd, section, table, kind):
         A = rd.matrix(path + ("A",), rd.require(table, path, "A"))
         b = rd.vector(path + ("b",), rd.require(table, path, "b"))
         if kind == "output":
-            rd.require(table, path, "c", f"output feedback needs the {section} output c "
-                                         "(or give num, den)")
+            rd.require(
+                table, path, "c", f"output feedback needs the {section} output c (or give num, den)"
+            )
         c = rd.vector(path + ("c",), table["c"]) if "c" in table else None
         if section == "plant":
             x0 = rd.vector(path + ("x0",), table["x0"]) if "x0" in table else None
@@ -706,8 +745,14 @@ def _model(rd, section, table, kind):
 
 def _value(rd, path, p, value):
     """A [controller] or [sweep] value of parameter ``p``, read as its kind says."""
-    read = {"float": rd.number, "gain": rd.gain, "vector": rd.vector, "tube": rd.tube,
-            "int": rd.integer, "bool": rd.boolean}[p.kind]
+    read = {
+        "float": rd.number,
+        "gain": rd.gain,
+        "vector": rd.vector,
+        "tube": rd.tube,
+        "int": rd.integer,
+        "bool": rd.boolean,
+    }[p.kind]
     return read(path, value)
 
 
@@ -725,15 +770,19 @@ def _controller(rd, t, kind, plant, reference):
     tube = rd.tube(path + ("tube",), t["tube"]) if "tube" in t else None
     if kind == "state":
         if reference.order != plant.order:
-            raise rd.error(("reference",), f"has order {reference.order}, the plant "
-                                           f"{plant.order}: state feedback needs them equal")
+            raise rd.error(
+                ("reference",),
+                f"has order {reference.order}, the plant "
+                f"{plant.order}: state feedback needs them equal",
+            )
     else:
         order = plant.order
         if "order" in t:
             order = rd.integer(path + ("order",), t["order"])
             if order != plant.order:
-                raise rd.error(path + ("order",), f"is {order} but the plant has order "
-                                                  f"{plant.order}")
+                raise rd.error(
+                    path + ("order",), f"is {order} but the plant has order {plant.order}"
+                )
         p["order"] = order
         if "lam" in t:
             p["lam"] = rd.vector(path + ("lam",), t["lam"])
@@ -751,10 +800,11 @@ def _run(rd, t, dt):
         raise rd.error(path + ("t_final",), f"must be finite and > 0, got {t_final}")
     if math.isfinite(dt) and dt > 0 and round(t_final / dt) < 1:
         raise rd.error(path + ("t_final",), f"{t_final} is shorter than one step dt = {dt}")
-    out = {"t_final": t_final,
-           "r": _signal(rd, path + ("r",), rd.require(t, path, "r")),
-           "d": _signal(rd, path + ("d",), t["d"]) if "d" in t else Signal("constant",
-                                                                          {"value": 0.0})}
+    out = {
+        "t_final": t_final,
+        "r": _signal(rd, path + ("r",), rd.require(t, path, "r")),
+        "d": _signal(rd, path + ("d",), t["d"]) if "d" in t else Signal("constant", {"value": 0.0}),
+    }
     if "record_every" in t:
         out["record_every"] = rd.integer(path + ("record_every",), t["record_every"])
         if out["record_every"] < 1:
@@ -762,11 +812,13 @@ def _run(rd, t, dt):
     if "max_abs" in t:
         out["max_abs"] = rd.number(path + ("max_abs",), t["max_abs"])
         if not out["max_abs"] > 0:
-            raise rd.error(path + ("max_abs",), f"must be > 0 (inf for no limit), got "
-                                                f"{out['max_abs']}")
+            raise rd.error(
+                path + ("max_abs",), f"must be > 0 (inf for no limit), got {out['max_abs']}"
+            )
     if "allow_nonminimum_phase" in t:
-        out["allow_nonminimum_phase"] = rd.boolean(path + ("allow_nonminimum_phase",),
-                                                   t["allow_nonminimum_phase"])
+        out["allow_nonminimum_phase"] = rd.boolean(
+            path + ("allow_nonminimum_phase",), t["allow_nonminimum_phase"]
+        )
     return out
 
 
@@ -779,9 +831,11 @@ def _sweep(rd, t, kind):
     keys = _params.sweepable(kind)
     if name not in keys:
         close = difflib.get_close_matches(name, keys, n=1)
-        raise rd.error(path + ("parameter",),
-                       f"{name!r} is not a sweepable controller key (one of "
-                       f"{', '.join(keys)})", repr(close[0]) if close else None)
+        raise rd.error(
+            path + ("parameter",),
+            f"{name!r} is not a sweepable controller key (one of {', '.join(keys)})",
+            repr(close[0]) if close else None,
+        )
     values = rd.require(t, path, "values")
     if not isinstance(values, list) or not values:
         raise rd.error(path + ("values",), f"expected a non-empty array, got {values!r}")
@@ -794,7 +848,7 @@ def _sweep(rd, t, kind):
         raise rd.error(path + ("chunk",), f"must be >= 1, got {chunk}")
     signals = t.get("signals", ["u", "e"])
     if not (isinstance(signals, list) and all(isinstance(s, str) for s in signals)):
-        raise rd.error(path + ("signals",), f"expected an array of signal names, got "
-                                            f"{signals!r}")
-    return Sweep(parameter=name, values=values, n_threads=n_threads, chunk=chunk,
-                 signals=tuple(signals))
+        raise rd.error(path + ("signals",), f"expected an array of signal names, got {signals!r}")
+    return Sweep(
+        parameter=name, values=values, n_threads=n_threads, chunk=chunk, signals=tuple(signals)
+    )

@@ -5,13 +5,23 @@ from __future__ import annotations
 from . import _arrays, _core, _params
 from ._core import StepStatus
 from ._errors import InvalidParameterError
-from .models import ReferenceModel, coerce_reference
-
+from .models import coerce_reference
 
 STATE_FORMAT = "tmrac.controller_state"
 STATE_VERSION = 1
-_STATE_KEYS = {"format", "version", "controller", "order", "xr", "theta_i", "theta_c", "x1",
-               "x2", "u", "tube"}
+_STATE_KEYS = {
+    "format",
+    "version",
+    "controller",
+    "order",
+    "xr",
+    "theta_i",
+    "theta_c",
+    "x1",
+    "x2",
+    "u",
+    "tube",
+}
 
 
 class BadSampleError(ValueError):
@@ -25,7 +35,7 @@ def _rebuild(cls, config, state):
 
 
 class _Controller:
-    """Band property, status, strict mode, state persistence and pickling, shared by the controllers."""
+    """Band, status, strict mode, state persistence and pickling, shared by the controllers."""
 
     def _refuse_second_init(self):
         # The C++ core was built by the first __init__; a second would leave it and this
@@ -44,7 +54,8 @@ class _Controller:
                 u = core_step(*args, **kwargs)
                 if self.status != StepStatus.ok:
                     raise BadSampleError(
-                        f"step: sample rejected ({self.status.name}); state left untouched")
+                        f"step: sample rejected ({self.status.name}); state left untouched"
+                    )
                 return u
 
             step.__doc__ = core_step.__doc__
@@ -63,10 +74,17 @@ class _Controller:
         """
         xr, theta_i, theta_c, x1, x2, u, lower, upper = self._get_state()
         return {
-            "format": STATE_FORMAT, "version": STATE_VERSION,
-            "controller": type(self).__name__, "order": int(self.order),
-            "xr": xr, "theta_i": theta_i, "theta_c": float(theta_c), "x1": x1, "x2": x2,
-            "u": float(u), "tube": (float(lower), float(upper)) if self.tube_enabled else None,
+            "format": STATE_FORMAT,
+            "version": STATE_VERSION,
+            "controller": type(self).__name__,
+            "order": int(self.order),
+            "xr": xr,
+            "theta_i": theta_i,
+            "theta_c": float(theta_c),
+            "x1": x1,
+            "x2": x2,
+            "u": float(u),
+            "tube": (float(lower), float(upper)) if self.tube_enabled else None,
         }
 
     def set_state(self, state) -> None:
@@ -80,20 +98,24 @@ class _Controller:
             controller is then left unchanged.
         """
         if not isinstance(state, dict):
-            raise InvalidParameterError(f"state: expected a dict from get_state(), got "
-                                        f"{type(state).__name__}")
+            raise InvalidParameterError(
+                f"state: expected a dict from get_state(), got {type(state).__name__}"
+            )
         missing, unknown = _STATE_KEYS - state.keys(), state.keys() - _STATE_KEYS
         if missing or unknown:
             raise InvalidParameterError(
-                f"state: missing keys {sorted(missing)}, unknown keys {sorted(unknown)}")
+                f"state: missing keys {sorted(missing)}, unknown keys {sorted(unknown)}"
+            )
         if state["format"] != STATE_FORMAT or state["version"] != STATE_VERSION:
             raise InvalidParameterError(
                 f"state: format/version {state['format']!r}/{state['version']!r} not supported "
-                f"(expected {STATE_FORMAT!r}/{STATE_VERSION})")
+                f"(expected {STATE_FORMAT!r}/{STATE_VERSION})"
+            )
         if state["controller"] != type(self).__name__ or state["order"] != self.order:
             raise InvalidParameterError(
                 f"state: saved from a {state['controller']} of order {state['order']}, "
-                f"this is a {type(self).__name__} of order {self.order}")
+                f"this is a {type(self).__name__} of order {self.order}"
+            )
         tube = state["tube"]
         if (tube is None) == self.tube_enabled:
             raise InvalidParameterError("state.tube: tube and classical controllers do not mix")
@@ -105,7 +127,8 @@ class _Controller:
             x1=_arrays.vector("state.x1", state["x1"]),
             x2=_arrays.vector("state.x2", state["x2"]),
             u=_arrays.scalar("state.u", state["u"]),
-            lower=lower, upper=upper,
+            lower=lower,
+            upper=upper,
         )
 
     def __reduce__(self):
@@ -119,10 +142,13 @@ class _Controller:
     @tube.setter
     def tube(self, band):
         if not self.tube_enabled:
-            raise InvalidParameterError("tube: this controller is classical MRAC (built with tube=None)")
+            raise InvalidParameterError(
+                "tube: this controller is classical MRAC (built with tube=None)"
+            )
         if band is None:
-            raise InvalidParameterError("tube: a tube controller cannot be made classical; "
-                                        "build one with tube=None")
+            raise InvalidParameterError(
+                "tube: a tube controller cannot be made classical; build one with tube=None"
+            )
         lower, upper = _params.tube(band)
         if not self._set_band(lower, upper):
             raise InvalidParameterError(f"tube: need finite lower <= upper, got ({lower}, {upper})")
@@ -136,34 +162,35 @@ class _Controller:
 class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
     r"""State-feedback Tube MRAC (Section 3, Theorem 1), stepped at a fixed ``dt``.
 
-    Per step (SPEC §5): :math:`e = x - x_r`, :math:`S = e^T P b_r`,
-    :math:`\omega = [x; r]`, :math:`\eta = S\omega`,
-    :math:`\theta = \theta_I - s\Gamma_p \eta`, :math:`v = \theta^T\omega`,
-    :math:`u_c = \mathrm{clamp}(-v/(1+\theta_c), u_c^-, u_c^+)`,
-    :math:`u_a = v + \theta_c u_c`, :math:`u = u_a + u_c`; then
-    :math:`x_r` advances by exact ZOH with input :math:`r + u_c`,
-    :math:`\theta_I \leftarrow \theta_I - h s \Gamma_I \eta` and
-    :math:`\theta_c \leftarrow \Pi(\theta_c - h s \gamma_c S u_c)`.
+        Per step (SPEC §5): :math:`e = x - x_r`, :math:`S = e^T P b_r`,
+        :math:`\omega = [x; r]`, :math:`\eta = S\omega`,
+        :math:`\theta = \theta_I - s\Gamma_p \eta`, :math:`v = \theta^T\omega`,
+        :math:`u_c = \mathrm{clamp}(-v/(1+\theta_c), u_c^-, u_c^+)`,
+        :math:`u_a = v + \theta_c u_c`, :math:`u = u_a + u_c`; then
+        :math:`x_r` advances by exact ZOH with input :math:`r + u_c`,
+        :math:`\theta_I \leftarrow \theta_I - h s \Gamma_I \eta` and
+        :math:`\theta_c \leftarrow \Pi(\theta_c - h s \gamma_c S u_c)`.
 
-    Parameters
-    ----------
-    reference : ReferenceModel, control.StateSpace or control.TransferFunction
-        :math:`(A_r, b_r)`.
-{parameters}
-    Raises
-    ------
-    InvalidParameterError
-        (a ``ValueError``) naming the parameter: non-Hurwitz :math:`A_r`, non-SPD
-        ``Q`` or ``gamma_i``, ``gamma_p`` not PSD, wrong shapes, ``lower > upper``,
-        ``eps <= 0``, ``gamma_c <= 0``, ``dt <= 0``, non-finite entries, ``sign`` not ±1.
+        Parameters
+        ----------
+        reference : ReferenceModel, control.StateSpace or control.TransferFunction
+            :math:`(A_r, b_r)`.
+    {parameters}
 
-    Notes
-    -----
-    After :meth:`step`, the attributes ``e, xr, S, omega, eta, theta, theta_c, v,
-    ua, uc, u`` hold that step's values (all at :math:`t_k`); ``xr_state``,
-    ``theta_i_state`` and ``theta_c_state`` hold the state carried to the next step.
-    ``status`` tells whether the sample was used: a non-finite ``x`` or ``r``
-    returns the last good ``u`` and leaves every state untouched.
+        Raises
+        ------
+        InvalidParameterError
+            (a ``ValueError``) naming the parameter: non-Hurwitz :math:`A_r`, non-SPD
+            ``Q`` or ``gamma_i``, ``gamma_p`` not PSD, wrong shapes, ``lower > upper``,
+            ``eps <= 0``, ``gamma_c <= 0``, ``dt <= 0``, non-finite entries, ``sign`` not ±1.
+
+        Notes
+        -----
+        After :meth:`step`, the attributes ``e, xr, S, omega, eta, theta, theta_c, v,
+        ua, uc, u`` hold that step's values (all at :math:`t_k`); ``xr_state``,
+        ``theta_i_state`` and ``theta_c_state`` hold the state carried to the next step.
+        ``status`` tells whether the sample was used: a non-finite ``x`` or ``r``
+        returns the last good ``u`` and leaves every state untouched.
     """
 
     def __init__(self, *args, **kwargs):
@@ -172,44 +199,49 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
         reference = config["reference"]
         if type(reference).__name__ == "TransferFunction":
             raise InvalidParameterError(
-                "reference", "state feedback compares states, and a transfer function fixes no "
-                "state coordinates; give a control.StateSpace or a tmrac.ReferenceModel")
+                "reference",
+                "state feedback compares states, and a transfer function fixes no "
+                "state coordinates; give a control.StateSpace or a tmrac.ReferenceModel",
+            )
         reference = coerce_reference(reference, need_output=False)
         n = reference.order
-        super().__init__(reference.A, reference.b,
-                         _params.core_parameters("state", config, n=n, m=n + 1, nr=n))
+        super().__init__(
+            reference.A, reference.b, _params.core_parameters("state", config, n=n, m=n + 1, nr=n)
+        )
         self._finish_init(reference, config)
 
     __init__.__signature__ = _params.signature("state")
 
     def __repr__(self):
-        return (f"StateFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
-                f"sign={self.sign}, eps={self.eps})")
+        return (
+            f"StateFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
+            f"sign={self.sign}, eps={self.eps})"
+        )
 
 
 class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
     r"""Output-feedback Tube MRAC (Section 4, Theorem 2) for plants
-    :math:`y = k_p N(s)/D(s)\,u`, ``D`` of degree ``order``, relative degree one, minimum phase.
+        :math:`y = k_p N(s)/D(s)\,u`, ``D`` of degree ``order``, relative degree one, minimum phase.
 
-    Filters :math:`x_1 = H_f(s)[u]`, :math:`x_2 = H_f(s)[y]`,
-    :math:`H_f = [s^{n-2}, \dots, 1]^T/\lambda(s)`; regressor
-    :math:`\omega = [y, x_1, x_2, r] \in R^{2n}`; :math:`e = y - y_r`, :math:`\eta = e\omega`;
-    then the same PI law, projection and tube argmin as :class:`StateFeedbackTMRAC`, with ``e``
-    in place of ``S``. Per step (SPEC §5) the reference model and the filters (inputs ``u_k``
-    and ``y_k``) advance by exact ZOH.
+        Filters :math:`x_1 = H_f(s)[u]`, :math:`x_2 = H_f(s)[y]`,
+        :math:`H_f = [s^{n-2}, \dots, 1]^T/\lambda(s)`; regressor
+        :math:`\omega = [y, x_1, x_2, r] \in R^{2n}`; :math:`e = y - y_r`, :math:`\eta = e\omega`;
+        then the same PI law, projection and tube argmin as :class:`StateFeedbackTMRAC`, with ``e``
+        in place of ``S``. Per step (SPEC §5) the reference model and the filters (inputs ``u_k``
+        and ``y_k``) advance by exact ZOH.
 
-    Parameters
-    ----------
-    reference : ReferenceModel
-        :math:`W_r(s) = c_r^T(sI - A_r)^{-1}b_r`, must be strictly positive real of relative
-        degree one (e.g. ``ReferenceModel.from_transfer_function([1], [1, 1])``).
-{parameters}
+        Parameters
+        ----------
+        reference : ReferenceModel
+            :math:`W_r(s) = c_r^T(sI - A_r)^{-1}b_r`, must be strictly positive real of relative
+            degree one (e.g. ``ReferenceModel.from_transfer_function([1], [1, 1])``).
+    {parameters}
 
-    Notes
-    -----
-    After :meth:`step`, ``e, yr, omega, eta, theta, theta_c, v, ua, uc, u`` hold that step's
-    values; ``xr_state, x1_state, x2_state, theta_i_state, theta_c_state`` the state
-    carried to the next step.
+        Notes
+        -----
+        After :meth:`step`, ``e, yr, omega, eta, theta, theta_c, v, ua, uc, u`` hold that step's
+        values; ``xr_state, x1_state, x2_state, theta_i_state, theta_c_state`` the state
+        carried to the next step.
     """
 
     def __init__(self, *args, **kwargs):
@@ -218,32 +250,50 @@ class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
         reference = coerce_reference(config["reference"])
         if reference.c is None:
             raise InvalidParameterError(
-                "reference", "output feedback needs a reference model with an output c "
-                "(see ReferenceModel.from_transfer_function)")
-        n = _params.integer("order", config["order"], _params.BY_NAME["order"].expect,
-                            floats=False)
+                "reference",
+                "output feedback needs a reference model with an output c "
+                "(see ReferenceModel.from_transfer_function)",
+            )
+        n = _params.integer("order", config["order"], _params.BY_NAME["order"].expect, floats=False)
         if n < 1:  # the shapes below need it; the core would say so too
             raise InvalidParameterError("order", f"must be an integer >= 1, got {n}")
-        super().__init__(reference.A, reference.b, reference.c, n,
-                         _params.core_parameters("output", config, n=n, m=2 * n,
-                                                 nr=reference.order))
+        super().__init__(
+            reference.A,
+            reference.b,
+            reference.c,
+            n,
+            _params.core_parameters("output", config, n=n, m=2 * n, nr=reference.order),
+        )
         self._finish_init(reference, config)
 
     __init__.__signature__ = _params.signature("output")
 
     def __repr__(self):
-        return (f"OutputFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
-                f"lam={self.lam.tolist()}, sign={self.sign}, eps={self.eps})")
+        return (
+            f"OutputFeedbackTMRAC(order={self.order}, dt={self.dt}, tube={self.tube}, "
+            f"lam={self.lam.tolist()}, sign={self.sign}, eps={self.eps})"
+        )
 
 
-_COMMON = [p.name for p in _params.params("output") if p.name not in ("order", "lam", "sign")
-           and not p.keyword_only]
+_COMMON = [
+    p.name
+    for p in _params.params("output")
+    if p.name not in ("order", "lam", "sign") and not p.keyword_only
+]
 StateFeedbackTMRAC.__doc__ = StateFeedbackTMRAC.__doc__.replace(
-    "{parameters}", _params.docs(p.name for p in _params.params("state")))
-OutputFeedbackTMRAC.__doc__ = OutputFeedbackTMRAC.__doc__.replace("{parameters}", "\n".join([
-    _params.docs(["order", "lam"]),
-    f"    {', '.join(_COMMON)}",
-    "        As for :class:`StateFeedbackTMRAC`, with matrices of size ``2n``.",
-    f"    {', '.join(p.name for p in _params.params('output') if p.keyword_only)}",
-    "        Robust terms, as for :class:`StateFeedbackTMRAC` (``|e|`` in place of ``|S|``).",
-    _params.docs(["sign"])]))
+    "{parameters}", _params.docs(p.name for p in _params.params("state"))
+)
+OutputFeedbackTMRAC.__doc__ = OutputFeedbackTMRAC.__doc__.replace(
+    "{parameters}",
+    "\n".join(
+        [
+            _params.docs(["order", "lam"]),
+            f"    {', '.join(_COMMON)}",
+            "        As for :class:`StateFeedbackTMRAC`, with matrices of size ``2n``.",
+            f"    {', '.join(p.name for p in _params.params('output') if p.keyword_only)}",
+            "        Robust terms, as for :class:`StateFeedbackTMRAC`"
+            " (``|e|`` in place of ``|S|``).",
+            _params.docs(["sign"]),
+        ]
+    ),
+)

@@ -11,14 +11,41 @@ from .models import LinearPlant, ReferenceModel
 from .simulation import SimulationResult, simulate
 
 #: SPEC §6: plant, reference model, gains and run settings of Example 1.
-EXAMPLE1 = dict(a=1.0, b=0.5, a_r=-5.0, b_r=2.0, tube=(-1.0, 1.0), gamma_i=9.0, gamma_p=0.6,
-                gamma_c=1.0, eps=0.5, Q=5.0, y0=0.0, dt=1e-3, t_final=10.0)
+EXAMPLE1 = dict(
+    a=1.0,
+    b=0.5,
+    a_r=-5.0,
+    b_r=2.0,
+    tube=(-1.0, 1.0),
+    gamma_i=9.0,
+    gamma_p=0.6,
+    gamma_c=1.0,
+    eps=0.5,
+    Q=5.0,
+    y0=0.0,
+    dt=1e-3,
+    t_final=10.0,
+)
 
 
 #: SPEC §7: plant (29), reference model, filter, gains and run settings of Example 2.
-EXAMPLE2 = dict(b0=3.0, a1=3.0, a0=-10.0, kp=1.0, ref_num=[1.0], ref_den=[1.0, 1.0],
-                lam=[1.0, 2.0], gamma_i=5.0, gamma_p=0.5, tube=(-1.0, 1.0), r=-2.0,
-                gamma_c=1.0, eps=0.5, dt=1e-3, t_final=10.0)
+EXAMPLE2 = dict(
+    b0=3.0,
+    a1=3.0,
+    a0=-10.0,
+    kp=1.0,
+    ref_num=[1.0],
+    ref_den=[1.0, 1.0],
+    lam=[1.0, 2.0],
+    gamma_i=5.0,
+    gamma_p=0.5,
+    tube=(-1.0, 1.0),
+    r=-2.0,
+    gamma_c=1.0,
+    eps=0.5,
+    dt=1e-3,
+    t_final=10.0,
+)
 
 
 @dataclass(frozen=True)
@@ -27,7 +54,7 @@ class ComparisonResult:
 
     tube: SimulationResult
     classical: SimulationResult
-    r: float           #: reference of the tube run
+    r: float  #: reference of the tube run
     r_adjusted: float  #: r + u_c(T): the classical run's reference (the paper's "adjusted r")
 
     def table(self) -> str:
@@ -41,8 +68,10 @@ def effort_table(results) -> str:
     lines = [head, "-" * len(head)]
     for name, res in results.items():
         s = res.summary()
-        lines.append(f"{name:<12}{s['peak_abs_u']:>12.4f}{s['effort_1s']:>14.4f}"
-                     f"{s['effort_total']:>14.4f}{s['final_abs_e']:>12.2e}")
+        lines.append(
+            f"{name:<12}{s['peak_abs_u']:>12.4f}{s['effort_1s']:>14.4f}"
+            f"{s['effort_total']:>14.4f}{s['final_abs_e']:>12.2e}"
+        )
     return "\n".join(lines)
 
 
@@ -59,8 +88,9 @@ def example1(r=3.0, t_final=None, dt=None) -> ComparisonResult:
     ref = ReferenceModel(A=[[p["a_r"]]], b=[p["b_r"]])
     plant = LinearPlant(A=[[p["a"]]], b=[p["b"]], x0=[p["y0"]])
     gains = dict(gamma_i=p["gamma_i"], gamma_p=p["gamma_p"], Q=p["Q"])
-    tube_ctrl = StateFeedbackTMRAC(ref, dt=dt, tube=p["tube"], gamma_c=p["gamma_c"],
-                                   eps=p["eps"], **gains)
+    tube_ctrl = StateFeedbackTMRAC(
+        ref, dt=dt, tube=p["tube"], gamma_c=p["gamma_c"], eps=p["eps"], **gains
+    )
     tube = simulate(plant, tube_ctrl, r=r, t_final=t_final)
     r_adjusted = float(r + tube.uc[-1])
     classical_ctrl = StateFeedbackTMRAC(ref, dt=dt, tube=None, **gains)
@@ -80,15 +110,18 @@ def example2(r=None, t_final=None, dt=None) -> ComparisonResult:
     dt = p["dt"] if dt is None else dt
     t_final = p["t_final"] if t_final is None else t_final
     ref = ReferenceModel.from_transfer_function(p["ref_num"], p["ref_den"])
-    plant = LinearPlant.from_transfer_function([p["kp"], p["kp"] * p["b0"]],
-                                               [1.0, p["a1"], p["a0"]])
+    plant = LinearPlant.from_transfer_function(
+        [p["kp"], p["kp"] * p["b0"]], [1.0, p["a1"], p["a0"]]
+    )
     common = dict(order=2, lam=p["lam"], dt=dt, gamma_i=p["gamma_i"], gamma_p=p["gamma_p"])
-    tube_ctrl = OutputFeedbackTMRAC(ref, tube=p["tube"], gamma_c=p["gamma_c"], eps=p["eps"],
-                                    **common)
+    tube_ctrl = OutputFeedbackTMRAC(
+        ref, tube=p["tube"], gamma_c=p["gamma_c"], eps=p["eps"], **common
+    )
     tube = simulate(plant, tube_ctrl, r=r, t_final=t_final)
     r_adjusted = float(r + tube.uc[-1])
-    classical = simulate(plant, OutputFeedbackTMRAC(ref, tube=None, **common), r=r_adjusted,
-                         t_final=t_final)
+    classical = simulate(
+        plant, OutputFeedbackTMRAC(ref, tube=None, **common), r=r_adjusted, t_final=t_final
+    )
     return ComparisonResult(tube=tube, classical=classical, r=float(r), r_adjusted=r_adjusted)
 
 
@@ -111,11 +144,13 @@ def run_example1(outdir="out", plot=True):
 
         os.makedirs(outdir, exist_ok=True)
         for fig_no, r in ((2, 3.0), (3, -3.0)):
-            fig = tplot.tube_comparison(runs[r].tube, runs[r].classical,
-                                        title=f"Example 1, r = {r:+g}")
+            fig = tplot.tube_comparison(
+                runs[r].tube, runs[r].classical, title=f"Example 1, r = {r:+g}"
+            )
             _save(fig, outdir, f"fig{fig_no}_example1_r{r:+g}.png", written)
-        fig = tplot.regressor_and_gains(runs[3.0].tube,
-                                        title="Fig. 4, Example 1 (tube run, r = +3)")
+        fig = tplot.regressor_and_gains(
+            runs[3.0].tube, title="Fig. 4, Example 1 (tube run, r = +3)"
+        )
         _save(fig, outdir, "fig4_example1_regressor_gains.png", written)
     return runs, written
 
@@ -125,8 +160,10 @@ def run_example2(outdir="out", plot=True):
     cmp = example2()
     print(f"Example 2, r = {cmp.r:+g} (classical run with adjusted r = {cmp.r_adjusted:+g})")
     print(cmp.table())
-    print(f"∫u² over 0-2 s: tube {cmp.tube.effort(2.0):.4f}, "
-          f"classical {cmp.classical.effort(2.0):.4f}")
+    print(
+        f"∫u² over 0-2 s: tube {cmp.tube.effort(2.0):.4f}, "
+        f"classical {cmp.classical.effort(2.0):.4f}"
+    )
     print()
     written = []
     if plot:
@@ -144,9 +181,15 @@ def main(argv=None) -> int:
     """``python -m tmrac.examples {example1,example2,all} [--outdir DIR] [--no-plot]``."""
     parser = argparse.ArgumentParser(
         prog="python -m tmrac.examples",
-        description="tmrac: the paper's examples (Example 1: Figs. 2-4, Example 2: Fig. 5)")
-    parser.add_argument("example", choices=["example1", "example2", "all"], nargs="?",
-                        default="all", help="which example to run (default: all)")
+        description="tmrac: the paper's examples (Example 1: Figs. 2-4, Example 2: Fig. 5)",
+    )
+    parser.add_argument(
+        "example",
+        choices=["example1", "example2", "all"],
+        nargs="?",
+        default="all",
+        help="which example to run (default: all)",
+    )
     parser.add_argument("--outdir", default="out", help="where the PNG figures go (default: out)")
     parser.add_argument("--no-plot", action="store_true", help="print the tables only")
     args = parser.parse_args(argv)

@@ -44,8 +44,16 @@ def to_control(ctrl, name="tmrac"):
 
     def load(state):
         a, b, c, d, e, f = np.split(np.asarray(state, dtype=float), cuts)
-        work._set_state(xr=a, theta_i=b, theta_c=float(c[0]), x1=d, x2=e, u=float(f[0]),
-                        lower=lower, upper=upper)
+        work._set_state(
+            xr=a,
+            theta_i=b,
+            theta_c=float(c[0]),
+            x1=d,
+            x2=e,
+            u=float(f[0]),
+            lower=lower,
+            upper=upper,
+        )
 
     def apply(inputs):
         inputs = np.asarray(inputs, dtype=float)
@@ -63,8 +71,16 @@ def to_control(ctrl, name="tmrac"):
         return np.array([apply(inputs)])
 
     measured = ["y"] if output else [f"x[{i}]" for i in range(n)]
-    return control.nlsys(updfcn, outfcn, inputs=measured + ["r"], outputs=["u"],
-                         states=x_init.size, dt=ctrl.dt, name=name, params={}), x_init
+    return control.nlsys(
+        updfcn,
+        outfcn,
+        inputs=measured + ["r"],
+        outputs=["u"],
+        states=x_init.size,
+        dt=ctrl.dt,
+        name=name,
+        params={},
+    ), x_init
 
 
 def plant_to_control(plant, dt, name="plant"):
@@ -78,5 +94,13 @@ def plant_to_control(plant, dt, name="plant"):
     n = plant.order
     C = np.eye(n) if plant.c is None else plant.c[None, :]
     outputs = [f"x[{i}]" for i in range(n)] if plant.c is None else ["y"]
-    return control.ss(Phi, Gamma[:, None], C, np.zeros((C.shape[0], 1)), dt=dt, name=name,
-                      inputs=["u"], outputs=outputs)
+    return control.ss(
+        Phi,
+        Gamma[:, None],
+        C,
+        np.zeros((C.shape[0], 1)),
+        dt=dt,
+        name=name,
+        inputs=["u"],
+        outputs=outputs,
+    )

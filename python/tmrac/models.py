@@ -22,7 +22,8 @@ def coerce_reference(obj, name="reference", need_output=True):
         return ReferenceModel(*siso_state_space(obj, name, need_output))
     raise _core.InvalidParameterError(
         f"{name}: expected a tmrac.ReferenceModel or a control.StateSpace/TransferFunction, "
-        f"got {type(obj).__name__}")
+        f"got {type(obj).__name__}"
+    )
 
 
 def coerce_plant(obj, name="plant", need_output=True):
@@ -34,7 +35,8 @@ def coerce_plant(obj, name="plant", need_output=True):
         return LinearPlant(A, b, c=c)
     raise _core.InvalidParameterError(
         f"{name}: expected a tmrac.LinearPlant or a control.StateSpace/TransferFunction, "
-        f"got {type(obj).__name__}")
+        f"got {type(obj).__name__}"
+    )
 
 
 class ReferenceModel:

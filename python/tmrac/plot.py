@@ -22,8 +22,12 @@ def _outputs(res, component):
     """(y, y_r, y_r^-, y_r^+) of a state-feedback (one state component) or output-feedback run."""
     if hasattr(res, "yr"):
         return res.y, res.yr, res.yr_lower, res.yr_upper
-    return (res.x[:, component], res.xr[:, component], res.xr_lower[:, component],
-            res.xr_upper[:, component])
+    return (
+        res.x[:, component],
+        res.xr[:, component],
+        res.xr_lower[:, component],
+        res.xr_upper[:, component],
+    )
 
 
 def _output_label(res, component):
@@ -48,8 +52,9 @@ def tube_comparison(tube, classical=None, component=0, title=None):
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
     t = tube.t
     y, yr, lo, hi = _outputs(tube, component)
-    top.fill_between(t, np.minimum(lo, hi), np.maximum(lo, hi), color="0.85",
-                     label="tube $[y_r^-, y_r^+]$")
+    top.fill_between(
+        t, np.minimum(lo, hi), np.maximum(lo, hi), color="0.85", label="tube $[y_r^-, y_r^+]$"
+    )
     top.plot(t, lo, label="$y_r^-$", **LOWER_EDGE)
     top.plot(t, hi, label="$y_r^+$", **UPPER_EDGE)
     top.plot(t, yr, "r--", lw=1.2, label="$y_r$")
@@ -94,9 +99,11 @@ def regressor_and_gains(res, title=None):
     for ax in (top, bottom):
         ax.legend(loc="best", fontsize=8)
         ax.grid(True, alpha=0.3)
-    shows = ("regressor $\\omega(t)$, adaptive gains $\\theta(t)$ and correction gain "
-             "$\\theta_c(t)$" if res.tube else
-             "regressor $\\omega(t)$ and adaptive gains $\\theta(t)$")
+    shows = (
+        "regressor $\\omega(t)$, adaptive gains $\\theta(t)$ and correction gain $\\theta_c(t)$"
+        if res.tube
+        else "regressor $\\omega(t)$ and adaptive gains $\\theta(t)$"
+    )
     fig.suptitle(f"{title}: {shows}" if title else shows[0].upper() + shows[1:])
     fig.tight_layout()
     return fig

@@ -113,8 +113,10 @@ class _Result:
 
     def __repr__(self):
         kind = "tube" if self.tube else "classical"
-        return (f"{type(self).__name__}({self.n_steps} rows, dt={self.dt}, {kind}, "
-                f"record_every={self.record_every})")
+        return (
+            f"{type(self).__name__}({self.n_steps} rows, dt={self.dt}, {kind}, "
+            f"record_every={self.record_every})"
+        )
 
     def effort(self, t_end=None) -> float:
         """:math:`\\int_0^{t_{end}} u^2 dt` with u held on each step (the sum is exact).
@@ -124,10 +126,12 @@ class _Result:
         if self.record_every != 1:
             raise InvalidParameterError(
                 "record_every: effort needs every step; this run kept every "
-                f"{self.record_every}th only")
+                f"{self.record_every}th only"
+            )
         if self.u is None:
             raise InvalidParameterError(
-                "signals: effort needs 'u', which this run did not record (add it to signals)")
+                "signals: effort needs 'u', which this run did not record (add it to signals)"
+            )
         k = self.n_steps if t_end is None else int(round(t_end / self.dt))
         return float(np.sum(self.u[:k] ** 2) * self.dt)
 
@@ -295,7 +299,8 @@ def _reject_transfer_function(obj, name):
     if is_transfer_function(obj):
         raise InvalidParameterError(
             f"{name}: state feedback compares states, and a transfer function fixes no state "
-            "coordinates; give a control.StateSpace or a tmrac model")
+            "coordinates; give a control.StateSpace or a tmrac model"
+        )
 
 
 def _steps(t_final, dt):
@@ -340,7 +345,8 @@ def memory_limit() -> float:
             return float(env)
         except ValueError:
             raise InvalidParameterError(
-                f"TMRAC_MEMORY_LIMIT: expected a number of bytes, got {env!r}") from None
+                f"TMRAC_MEMORY_LIMIT: expected a number of bytes, got {env!r}"
+            ) from None
     try:
         return 0.5 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (AttributeError, ValueError, OSError):
@@ -353,8 +359,15 @@ def _widths(ctrl, plant_order, names):
     if isinstance(ctrl, OutputFeedbackTMRAC):
         wide = {"x": plant_order, "omega": 2 * n, "theta": 2 * n}
     else:
-        wide = {"x": max(n, plant_order), "xr": n, "e": n, "xr_lower": n, "xr_upper": n,
-                "omega": n + 1, "theta": n + 1}
+        wide = {
+            "x": max(n, plant_order),
+            "xr": n,
+            "e": n,
+            "xr_lower": n,
+            "xr_upper": n,
+            "omega": n + 1,
+            "theta": n + 1,
+        }
     return sum(wide.get(k, 1) for k in names)
 
 
@@ -369,22 +382,28 @@ def _require_memory(n_steps, rows, width, inputs, cases=1):
     def gib(b):
         return f"{b / 2**30:.3g} GiB"
 
-    record_less = ("record less: record_every=k keeps every k-th step, signals=[...] only "
-                   f"the signals named (the records take {gib(records)})")
+    record_less = (
+        "record less: record_every=k keeps every k-th step, signals=[...] only "
+        f"the signals named (the records take {gib(records)})"
+    )
     if per_step <= limit:
         advice = record_less
     else:  # recording less would not be enough
-        advice = ("the per-step inputs (r, d and the band, one number per step each even when "
-                  f"constant) alone take {gib(per_step)}: shorten t_final or lengthen dt"
-                  + (f"; and {record_less}" if records > limit else ""))
+        advice = (
+            "the per-step inputs (r, d and the band, one number per step each even when "
+            f"constant) alone take {gib(per_step)}: shorten t_final or lengthen dt"
+            + (f"; and {record_less}" if records > limit else "")
+        )
     raise InvalidParameterError(
         f"t_final: {n_steps} steps need {need} bytes ({gib(need)}) for their records and "
         f"per-step inputs, more than the limit of {gib(limit)} (tmrac.simulation."
-        f"MEMORY_LIMIT or TMRAC_MEMORY_LIMIT); {advice}")
+        f"MEMORY_LIMIT or TMRAC_MEMORY_LIMIT); {advice}"
+    )
 
 
-def run_memory(plant, ctrl, t_final, r=0.0, d=0.0, tube=None, record_every=1, signals=None,
-               extra_inputs=0):
+def run_memory(
+    plant, ctrl, t_final, r=0.0, d=0.0, tube=None, record_every=1, signals=None, extra_inputs=0
+):
     """Check that :func:`simulate` with these arguments fits in ``memory_limit()``
     (raises :class:`InvalidParameterError` naming ``t_final`` if not); ``extra_inputs``
     counts more per-step arrays the caller makes itself. Allocates nothing per step."""
@@ -394,8 +413,13 @@ def run_memory(plant, ctrl, t_final, r=0.0, d=0.0, tube=None, record_every=1, si
     names = (_OF_SIGNALS if of else _SF_SIGNALS) if signals is None else list(signals)
     band = tuple(tube) if isinstance(tube, (tuple, list)) else ()
     sampled = [v for v in (r, d, *band) if callable(v)]
-    inputs = (1 + (_arrays.constant(d) != 0.0) + (2 if tube is not None else 0)
-              + bool(sampled) + extra_inputs)
+    inputs = (
+        1
+        + (_arrays.constant(d) != 0.0)
+        + (2 if tube is not None else 0)
+        + bool(sampled)
+        + extra_inputs
+    )
     if not of and tube is None and any(k in names for k in ("xr_lower", "xr_upper")):
         inputs += 2  # the band's constant edges, made when the tube edges are first read
     order = np.shape(getattr(plant, "A", np.zeros((ctrl.order, ctrl.order))))[0]
@@ -424,8 +448,11 @@ def _on_grid(fn, t):
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore")
             out = fn(t)
-            if not isinstance(out, np.ndarray) or out.shape != t.shape or \
-                    out.dtype.kind not in "fiu":
+            if (
+                not isinstance(out, np.ndarray)
+                or out.shape != t.shape
+                or out.dtype.kind not in "fiu"
+            ):
                 return None
             out = np.array(out, dtype=float)
             idx = sorted({int(round(f * (t.shape[0] - 1))) for f in _CHECK_AT})
@@ -450,8 +477,19 @@ def _signal_list(signals, known):
     return signals
 
 
-def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=False,
-             record_every=1, max_abs=np.inf, signals=None, progress=None):
+def simulate(
+    plant,
+    ctrl,
+    r,
+    t_final,
+    d=0.0,
+    tube=None,
+    allow_nonminimum_phase=False,
+    record_every=1,
+    max_abs=np.inf,
+    signals=None,
+    progress=None,
+):
     """Run plant and controller in closed loop for ``N = round(t_final / dt)`` steps.
 
     Both start from their initial states (the controller is reset first); the
@@ -508,8 +546,11 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         If the loop stops producing finite values or leaves ``max_abs``; the message gives
         the step.
     """
-    if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) \
-            or record_every < 1:
+    if (
+        isinstance(record_every, bool)
+        or not isinstance(record_every, (int, np.integer))
+        or record_every < 1
+    ):
         raise InvalidParameterError(f"record_every: must be an integer >= 1, got {record_every!r}")
     max_abs = _arrays.scalar("max_abs", max_abs)
     if not max_abs > 0:
@@ -528,8 +569,7 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
             f"plant: has order {modelled.order} but the controller has order {ctrl.order}"
         )
     if signals is not None:
-        _signal_list(signals, _OF_SIGNALS if isinstance(ctrl, OutputFeedbackTMRAC)
-                     else _SF_SIGNALS)
+        _signal_list(signals, _OF_SIGNALS if isinstance(ctrl, OutputFeedbackTMRAC) else _SF_SIGNALS)
     n_steps = run_memory(plant, ctrl, t_final, r, d, tube, record_every, signals)
     every = int(record_every)
     rows = -(-n_steps // every)
@@ -566,9 +606,16 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
         lo_v, hi_v = ctrl.tube if ctrl.tube_enabled else (0.0, 0.0)
         edge = (lambda: np.full(n_steps, lo_v), lambda: np.full(n_steps, hi_v))
         uc_rec = (once(lambda: _filled(rows, lo_v)), once(lambda: _filled(rows, hi_v)))
-    common = dict(t=once(lambda: grid.t[::every]), r=r_arr[::every], d=d_rec,
-                  uc_lower=uc_rec[0], uc_upper=uc_rec[1], dt=ctrl.dt, tube=ctrl.tube_enabled,
-                  record_every=every)
+    common = dict(
+        t=once(lambda: grid.t[::every]),
+        r=r_arr[::every],
+        d=d_rec,
+        uc_lower=uc_rec[0],
+        uc_upper=uc_rec[1],
+        dt=ctrl.dt,
+        tube=ctrl.tube_enabled,
+        record_every=every,
+    )
     if isinstance(ctrl, OutputFeedbackTMRAC):
         if plant.c is None:
             raise InvalidParameterError(
@@ -576,23 +623,47 @@ def simulate(plant, ctrl, r, t_final, d=0.0, tube=None, allow_nonminimum_phase=F
                 "(see LinearPlant.from_transfer_function)"
             )
         names = _signal_list(signals, _OF_SIGNALS) or list(_OF_SIGNALS)
-        modelled = ((plant.modelled.A, plant.modelled.b, plant.modelled.c)
-                    if plant.modelled is not None else (np.zeros((0, 0)), np.zeros(0), np.zeros(0)))
-        out = _run(lambda p: _core.simulate_output_feedback(
-            ctrl, plant.A, plant.b, plant.c, plant.x0, r_arr, *band, d_arr,
-            bool(allow_nonminimum_phase), every, max_abs, names, *modelled, p),
-            progress, n_steps)
+        modelled = (
+            (plant.modelled.A, plant.modelled.b, plant.modelled.c)
+            if plant.modelled is not None
+            else (np.zeros((0, 0)), np.zeros(0), np.zeros(0))
+        )
+        out = _run(
+            lambda p: _core.simulate_output_feedback(
+                ctrl,
+                plant.A,
+                plant.b,
+                plant.c,
+                plant.x0,
+                r_arr,
+                *band,
+                d_arr,
+                bool(allow_nonminimum_phase),
+                every,
+                max_abs,
+                names,
+                *modelled,
+                p,
+            ),
+            progress,
+            n_steps,
+        )
         return OutputFeedbackResult._of_run(common, {k: out.get(k) for k in _OF_SIGNALS})
     if allow_nonminimum_phase:
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
     wanted, recorded = _sf_recorded(signals)
-    out = _run(lambda p: _core.simulate_state_feedback(
-        ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr, every, max_abs, recorded, p),
-        progress, n_steps)
+    out = _run(
+        lambda p: _core.simulate_state_feedback(
+            ctrl, plant.A, plant.b, plant.x0, r_arr, *band, d_arr, every, max_abs, recorded, p
+        ),
+        progress,
+        n_steps,
+    )
     values = {k: out.get(k) if k in wanted else None for k in _SF_SIGNALS}
     if "e" in wanted:
         values["e"] = once(
-            lambda: np.subtract(out["x"], out["xr"], out=_core._empty(out["x"].shape)))
+            lambda: np.subtract(out["x"], out["xr"], out=_core._empty(out["x"].shape))
+        )
     if "omega" in wanted:
         values["omega"] = once(lambda: _regressor(out["x"], common["r"]))
     edges = once(lambda: _core.reference_edges(ctrl, r_arr, edge[0](), edge[1](), every))
@@ -660,8 +731,10 @@ class BatchResult:
         signals = self.__dict__.get("signals", {})
         if name in signals:
             return signals[name]
-        raise AttributeError(f"{type(self).__name__} has no attribute or signal {name!r} "
-                             f"(signals recorded: {sorted(signals)})")
+        raise AttributeError(
+            f"{type(self).__name__} has no attribute or signal {name!r} "
+            f"(signals recorded: {sorted(signals)})"
+        )
 
 
 def _per_case(name, value, t, cases):
@@ -673,14 +746,25 @@ def _per_case(name, value, t, cases):
             if arr.shape != (cases, t.shape[0]):
                 raise InvalidParameterError(
                     f"{name}: per-case samples must have shape ({cases}, {t.shape[0]}), "
-                    f"got {arr.shape}")
+                    f"got {arr.shape}"
+                )
             rows = [_arrays.signal(f"{name}[{i}]", arr[i], t) for i in range(cases)]
             return np.ascontiguousarray(np.stack(rows))
     return _sampled(name, value, t)[None, :]  # one row, shared by every case
 
 
-def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1,
-                  signals=("u", "e"), allow_nonminimum_phase=False, max_abs=np.inf) -> BatchResult:
+def simulate_many(
+    plants,
+    controllers,
+    r,
+    t_final,
+    d=0.0,
+    tube=None,
+    n_threads=1,
+    signals=("u", "e"),
+    allow_nonminimum_phase=False,
+    max_abs=np.inf,
+) -> BatchResult:
     """Run many closed loops at once, across threads in C++.
 
     Parameters
@@ -732,18 +816,22 @@ def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1
     need_output = not isinstance(controllers[0], StateFeedbackTMRAC)
     plants = [coerce_plant(p, f"plants[{i}]", need_output) for i, p in enumerate(plants)]
     if any(p.modelled is not None for p in plants):
-        raise InvalidParameterError("plants: simulate_many does not take plants with unmodelled "
-                                    "dynamics yet; run them with simulate")
+        raise InvalidParameterError(
+            "plants: simulate_many does not take plants with unmodelled "
+            "dynamics yet; run them with simulate"
+        )
     if len(plants) != cases:
         raise InvalidParameterError(f"plants: got {len(plants)} plants for {cases} controllers")
     kind = type(controllers[0])
-    if not isinstance(controllers[0], (StateFeedbackTMRAC, OutputFeedbackTMRAC)) or \
-            any(type(c) is not kind for c in controllers):
+    if not isinstance(controllers[0], (StateFeedbackTMRAC, OutputFeedbackTMRAC)) or any(
+        type(c) is not kind for c in controllers
+    ):
         raise InvalidParameterError("controllers: all must be tmrac controllers of one type")
     for i, (p, c) in enumerate(zip(plants, controllers)):
         if p.order != c.order:
-            raise InvalidParameterError(f"plants: case {i} has order {p.order}, its controller "
-                                        f"{c.order}")
+            raise InvalidParameterError(
+                f"plants: case {i} has order {p.order}, its controller {c.order}"
+            )
         if c.dt != controllers[0].dt:
             raise InvalidParameterError("controllers: all must share one dt")
         if tube is not None and not c.tube_enabled:
@@ -762,8 +850,13 @@ def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1
     dt = controllers[0].dt
     n_steps = _steps(t_final, dt)
     # Per case: the signals kept; shared: t, r, d and the band, one number per step each.
-    _require_memory(n_steps, n_steps, _widths(controllers[0], max(p.order for p in plants),
-                                              list(signals)), 3 + 2 * (tube is not None), cases)
+    _require_memory(
+        n_steps,
+        n_steps,
+        _widths(controllers[0], max(p.order for p in plants), list(signals)),
+        3 + 2 * (tube is not None),
+        cases,
+    )
     t = np.arange(n_steps) * dt
     R = _per_case("r", r, t, cases)
     D = _per_case("d", d, t, cases)
@@ -775,15 +868,27 @@ def simulate_many(plants, controllers, r, t_final, d=0.0, tube=None, n_threads=1
             raise InvalidParameterError("tube: expected (lower, upper)") from exc
         LO, HI = _per_case("tube lower", lo, t, cases), _per_case("tube upper", hi, t, cases)
         if np.any(LO > HI):
-            i, k = np.argwhere(np.broadcast_to(LO, (cases, n_steps)) >
-                               np.broadcast_to(HI, (cases, n_steps)))[0]
+            i, k = np.argwhere(
+                np.broadcast_to(LO, (cases, n_steps)) > np.broadcast_to(HI, (cases, n_steps))
+            )[0]
             raise InvalidParameterError(f"tube: lower > upper in case {i} at step {k}")
     else:
         LO = HI = none
     call = _core.simulate_many_output_feedback if output else _core.simulate_many_state_feedback
-    out = call(controllers, [p.A for p in plants], [p.b for p in plants],
-               [p.c if p.c is not None else np.zeros(0) for p in plants],
-               [p.x0 for p in plants], R, LO, HI, D, list(signals), int(n_threads),
-               bool(allow_nonminimum_phase), max_abs)
+    out = call(
+        controllers,
+        [p.A for p in plants],
+        [p.b for p in plants],
+        [p.c if p.c is not None else np.zeros(0) for p in plants],
+        [p.x0 for p in plants],
+        R,
+        LO,
+        HI,
+        D,
+        list(signals),
+        int(n_threads),
+        bool(allow_nonminimum_phase),
+        max_abs,
+    )
     metrics = {k: out.pop(k) for k in ("effort", "peak_abs_u", "final_abs_e", "rms_e")}
     return BatchResult(t=t, signals=out, dt=dt, **metrics)

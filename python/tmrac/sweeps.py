@@ -56,8 +56,9 @@ class SweepResult:
         """The values as a float array ``(cases, ...)``, or None when they do not stack
         (e.g. gain matrices of different sizes). ``tube = false`` is ``[nan, nan]``."""
         try:
-            return np.array([np.full(2, np.nan) if v is None else v for v in self.values],
-                            dtype=float)
+            return np.array(
+                [np.full(2, np.nan) if v is None else v for v in self.values], dtype=float
+            )
         except (TypeError, ValueError):
             return None
 
@@ -99,8 +100,13 @@ def run_sweep(config, progress=None) -> SweepResult:
     total = len(ctrls)
     try:  # before the grid is made: every case's signals, twice (batches, then joined)
         n_steps = _steps(config.t_final, config.dt)
-        _require_memory(n_steps, n_steps, 2 * _widths(ctrls[0], config.plant.order, sw.signals),
-                        3 + 2 * min(sw.chunk, total), total)
+        _require_memory(
+            n_steps,
+            n_steps,
+            2 * _widths(ctrls[0], config.plant.order, sw.signals),
+            3 + 2 * min(sw.chunk, total),
+            total,
+        )
     except InvalidParameterError as exc:
         raise config.invalid(exc) from exc
     t = config.time()
@@ -109,10 +115,19 @@ def run_sweep(config, progress=None) -> SweepResult:
     for lo in range(0, total, sw.chunk):
         hi = min(lo + sw.chunk, total)
         try:
-            parts.append(simulate_many(config.plant, ctrls[lo:hi], r=r, t_final=config.t_final,
-                                       d=d, n_threads=sw.n_threads, signals=sw.signals,
-                                       allow_nonminimum_phase=config.allow_nonminimum_phase,
-                                       max_abs=config.max_abs))
+            parts.append(
+                simulate_many(
+                    config.plant,
+                    ctrls[lo:hi],
+                    r=r,
+                    t_final=config.t_final,
+                    d=d,
+                    n_threads=sw.n_threads,
+                    signals=sw.signals,
+                    allow_nonminimum_phase=config.allow_nonminimum_phase,
+                    max_abs=config.max_abs,
+                )
+            )
         except InvalidParameterError as exc:
             raise config.invalid(exc) from exc
         except SimulationError as exc:
@@ -121,8 +136,14 @@ def run_sweep(config, progress=None) -> SweepResult:
             progress(hi, total)
     metrics = {k: np.concatenate([getattr(p, k) for p in parts]) for k in METRICS}
     signals = {k: np.concatenate([p.signals[k] for p in parts]) for k in parts[0].signals}
-    return SweepResult(parameter=sw.parameter, values=list(sw.values), t=t, dt=config.dt,
-                       metrics=metrics, signals=signals)
+    return SweepResult(
+        parameter=sw.parameter,
+        values=list(sw.values),
+        t=t,
+        dt=config.dt,
+        metrics=metrics,
+        signals=signals,
+    )
 
 
 def plot_sweep(result, title=None):
@@ -151,8 +172,14 @@ def plot_sweep(result, title=None):
         if len(signals["u"]) <= 10:
             top.legend(loc="best", fontsize=7)
     else:
-        top.text(0.5, 0.5, "u not recorded (sweep.signals)", ha="center", va="center",
-                 transform=top.transAxes)
+        top.text(
+            0.5,
+            0.5,
+            "u not recorded (sweep.signals)",
+            ha="center",
+            va="center",
+            transform=top.transAxes,
+        )
     values = result.value_array()
     scalar = values is not None and values.ndim == 1
     x = values if scalar else np.arange(result.n_cases)

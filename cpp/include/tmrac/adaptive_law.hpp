@@ -70,25 +70,37 @@ class PIAdaptiveLaw {
   //! The same law at another compile-time size (fixed <-> dynamic).
   template <int M2>
   explicit PIAdaptiveLaw(const PIAdaptiveLaw<M2>& o)
-      : gamma_p_(o.gamma_p_), step_gain_(o.step_gain_), leak_gain_(o.leak_gain_),
-        diagonal_(o.diagonal_), gamma_p_diag_(o.gamma_p_diag_),
-        step_gain_diag_(o.step_gain_diag_), leak_gain_diag_(o.leak_gain_diag_),
-        robust_(o.robust_), leaking_(o.leaking_), ball_(o.ball_), box_(o.box_),
+      : gamma_p_(o.gamma_p_),
+        step_gain_(o.step_gain_),
+        leak_gain_(o.leak_gain_),
+        diagonal_(o.diagonal_),
+        gamma_p_diag_(o.gamma_p_diag_),
+        step_gain_diag_(o.step_gain_diag_),
+        leak_gain_diag_(o.leak_gain_diag_),
+        robust_(o.robust_),
+        leaking_(o.leaking_),
+        ball_(o.ball_),
+        box_(o.box_),
         box_lower_(o.box_ ? Vector(o.box_lower_) : Vector::Zero(o.theta_i_.size())),
         box_upper_(o.box_ ? Vector(o.box_upper_) : Vector::Zero(o.theta_i_.size())),
-        leak_(o.leak_), work_(o.work_), theta0_(o.theta0_), theta_i_(o.theta_i_) {}
+        leak_(o.leak_),
+        work_(o.work_),
+        theta0_(o.theta0_),
+        theta_i_(o.theta_i_) {}
 
   Eigen::Index size() const noexcept { return theta_i_.size(); }
   const Vector& theta_i() const noexcept { return theta_i_; }
   const Vector& theta0() const noexcept { return theta0_; }
 
   template <class Derived>
-  void set_theta_i(const Eigen::MatrixBase<Derived>& theta_i) noexcept { theta_i_ = theta_i; }
+  void set_theta_i(const Eigen::MatrixBase<Derived>& theta_i) noexcept {
+    theta_i_ = theta_i;
+  }
 
   //! theta = theta_I - s Gamma_p eta.
   template <class DerivedEta, class DerivedTheta>
   TMRAC_HOT void gains(const Eigen::MatrixBase<DerivedEta>& eta,
-             Eigen::MatrixBase<DerivedTheta>& theta) const noexcept {
+                       Eigen::MatrixBase<DerivedTheta>& theta) const noexcept {
     if (diagonal_) {
       theta = theta_i_ - gamma_p_diag_.cwiseProduct(eta);
     } else {

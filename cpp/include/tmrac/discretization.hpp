@@ -52,7 +52,9 @@ class ZohSystem {
   const Vector& state() const noexcept { return x_; }
 
   template <class Derived>
-  void set_state(const Eigen::MatrixBase<Derived>& x) noexcept { x_ = x; }
+  void set_state(const Eigen::MatrixBase<Derived>& x) noexcept {
+    x_ = x;
+  }
 
   TMRAC_HOT void advance(double u) noexcept {
     if constexpr (N == Eigen::Dynamic) {

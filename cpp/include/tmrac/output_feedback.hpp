@@ -89,10 +89,20 @@ class OutputFeedbackTMRAC
   //! sizes (fixed <-> dynamic); throws InvalidParameter if an order differs.
   template <int N2, int NR2>
   explicit OutputFeedbackTMRAC(const OutputFeedbackTMRAC<N2, NR2>& o)
-      : n_((check::order<N>(o.n_, "order"), o.n_)), reference_(o.reference_),
-        ref_((check::order<NR>(o.reference_.order(), "A_r"), o.ref_)), core_(o.core_),
-        dt_(o.dt_), filter_u_(o.filter_u_), filter_y_(o.filter_y_), lambda_(o.lambda_),
-        c_r_(o.c_r_), xr0_(o.xr0_), status_(o.status_), omega_(o.omega_), yr_(o.yr_), e_(o.e_),
+      : n_((check::order<N>(o.n_, "order"), o.n_)),
+        reference_(o.reference_),
+        ref_((check::order<NR>(o.reference_.order(), "A_r"), o.ref_)),
+        core_(o.core_),
+        dt_(o.dt_),
+        filter_u_(o.filter_u_),
+        filter_y_(o.filter_y_),
+        lambda_(o.lambda_),
+        c_r_(o.c_r_),
+        xr0_(o.xr0_),
+        status_(o.status_),
+        omega_(o.omega_),
+        yr_(o.yr_),
+        e_(o.e_),
         u_(o.u_) {}
 
   //! One controller step at t_k: reads y_k and r_k, returns u_k (held until
@@ -155,8 +165,8 @@ class OutputFeedbackTMRAC
   //! Continues from a saved state; throws InvalidParameter and changes
   //! nothing if it does not fit this controller.
   void set_state(const ControllerState& s) {
-    detail::check_state(s, reference_.order(), 2 * n_, n_ - 1, core_.tube_enabled(),
-                        core_.sign(), core_.correction().edge());
+    detail::check_state(s, reference_.order(), 2 * n_, n_ - 1, core_.tube_enabled(), core_.sign(),
+                        core_.correction().edge());
     ref_.set_state(s.xr);
     if (n_ > 1) {
       filter_u_.set_state(s.x1);

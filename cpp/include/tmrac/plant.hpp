@@ -32,8 +32,12 @@ class LinearPlant {
   //! The same plant at another compile-time order (fixed <-> dynamic).
   template <int N2>
   explicit LinearPlant(const LinearPlant<N2>& o)
-      : zoh_((check::order<N>(o.order(), "plant"), o.discrete())), A_(o.A()), b_(o.b()),
-        c_(o.c()), has_output_(o.has_output()), x0_(o.initial_state()) {}
+      : zoh_((check::order<N>(o.order(), "plant"), o.discrete())),
+        A_(o.A()),
+        b_(o.b()),
+        c_(o.c()),
+        has_output_(o.has_output()),
+        x0_(o.initial_state()) {}
 
   Eigen::Index order() const noexcept { return zoh_.order(); }
   const Vector& initial_state() const noexcept { return x0_; }

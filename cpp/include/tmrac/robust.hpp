@@ -20,7 +20,7 @@ struct RobustModification {
   double sigma0{0.0};       //!< switching sigma: its ceiling sigma0 >= 0 (0: off)
   double M0{0.0};           //!< switching sigma: threshold on |theta_I|, > 0 when sigma0 > 0
   double nu{0.0};           //!< e-modification: leakage nu |S|, >= 0
-  double dead_zone{0.0};    //!< g0 >= 0: adaptation sees dz(S) = S -/+ g0 outside |S| <= g0, else 0
+  double dead_zone{0.0};  //!< g0 >= 0: adaptation sees dz(S) = S -/+ g0 outside |S| <= g0, else 0
   double ball_radius{std::numeric_limits<double>::infinity()};  //!< projection |theta_I| <= M
   Eigen::VectorXd box_lower;  //!< projection onto a box (empty: off), m entries
   Eigen::VectorXd box_upper;  //!< upper corner, m entries

@@ -129,7 +129,11 @@ struct LoopSupport {
   const bool edges;
 
   LoopSupport(Ctrl& c, const SimulationOptions& o, bool record_edges)
-      : ctrl(c), options(o), band(c.band()), lo(c.reference_discrete()), hi(lo),
+      : ctrl(c),
+        options(o),
+        band(c.band()),
+        lo(c.reference_discrete()),
+        hi(lo),
         edges(record_edges) {}
 
   void check(Eigen::Index k, double u) {
@@ -184,8 +188,9 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
   const bool limited = std::isfinite(options.max_abs);
   plant.reset();
   ctrl.reset();
-  detail::LoopSupport<StateFeedbackTMRAC<N>, ZohSystem<N>> loop(
-      ctrl, options, out.xr_lower.size() || out.xr_upper.size());
+  detail::LoopSupport<StateFeedbackTMRAC<N>, ZohSystem<N>> loop(ctrl, options,
+                                                                out.xr_lower.size() ||
+                                                                    out.xr_upper.size());
   for (Eigen::Index k = 0; k < steps; ++k) {
     decltype(auto) x = detail::measured_state<N>(plant, n);
     // Without a limit a non-finite x is caught by the step's own input check.
@@ -269,7 +274,8 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
   const Eigen::Index steps = r.size(), every = options.record_every;
   const Eigen::Index rows_needed = recorded_rows(steps, options);
   const Eigen::Index n = ctrl.order();
-  if (!plant.has_output()) throw InvalidParameter("plant", "output feedback needs the plant's output c");
+  if (!plant.has_output())
+    throw InvalidParameter("plant", "output feedback needs the plant's output c");
   const StateSpace ss = modelled ? *modelled
                                  : StateSpace{plant.A(), plant.b(), Eigen::VectorXd(plant.c())};
   if (ss.A.rows() != n) {
@@ -291,8 +297,9 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
   const bool limited = std::isfinite(options.max_abs);
   plant.reset();
   ctrl.reset();
-  detail::LoopSupport<OutputFeedbackTMRAC<N, NR>, ZohSystem<NR>> loop(
-      ctrl, options, out.yr_lower.size() || out.yr_upper.size());
+  detail::LoopSupport<OutputFeedbackTMRAC<N, NR>, ZohSystem<NR>> loop(ctrl, options,
+                                                                      out.yr_lower.size() ||
+                                                                          out.yr_upper.size());
   const auto& c_r = ctrl.c_r();
   for (Eigen::Index k = 0; k < steps; ++k) {
     const double y = plant.output();

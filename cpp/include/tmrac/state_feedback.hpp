@@ -15,7 +15,6 @@
 
 namespace tmrac {
 
-
 struct StateFeedbackParameters : AdaptationParameters {
   Eigen::MatrixXd Q;    //!< Lyapunov weight Q = Q^T > 0, n x n; empty: identity
   Eigen::VectorXd xr0;  //!< initial reference state, n; empty: zero
@@ -62,9 +61,20 @@ class StateFeedbackTMRAC
   //! order (fixed <-> dynamic); throws InvalidParameter if the order differs.
   template <int N2>
   explicit StateFeedbackTMRAC(const StateFeedbackTMRAC<N2>& o)
-      : n_(o.n_), reference_(o.reference_), ref_((check::order<N>(o.n_, "order"), o.ref_)),
-        core_(o.core_), dt_(o.dt_), P_(o.P_), Pb_(o.Pb_), xr0_(o.xr0_), status_(o.status_),
-        e_(o.e_), xr_(o.xr_), x_in_(o.x_in_), omega_(o.omega_), u_(o.u_) {}
+      : n_(o.n_),
+        reference_(o.reference_),
+        ref_((check::order<N>(o.n_, "order"), o.ref_)),
+        core_(o.core_),
+        dt_(o.dt_),
+        P_(o.P_),
+        Pb_(o.Pb_),
+        xr0_(o.xr0_),
+        status_(o.status_),
+        e_(o.e_),
+        xr_(o.xr_),
+        x_in_(o.x_in_),
+        omega_(o.omega_),
+        u_(o.u_) {}
 
   //! One controller step at t_k: reads x_k and r_k, returns u_k (held until
   //! the next step) and advances the reference model, theta_I and theta_c.

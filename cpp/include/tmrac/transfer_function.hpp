@@ -54,8 +54,8 @@ inline constexpr double numerator_cancellation_tolerance = 1e-12;
 
 //! (num, den) of c^T (sI - A)^{-1} b, den monic: the numerator is
 //! det(sI - A + b c^T) - det(sI - A) (matrix determinant lemma).
-void transfer_function(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
-                       const Eigen::VectorXd& c, Eigen::VectorXd& num, Eigen::VectorXd& den);
+void transfer_function(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, const Eigen::VectorXd& c,
+                       Eigen::VectorXd& num, Eigen::VectorXd& den);
 
 //! SPR test margins: the leading and constant coefficients of P(w) must exceed this
 //! times its largest coefficient; a root of P counts as real when its imaginary part

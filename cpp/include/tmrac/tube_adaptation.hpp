@@ -61,8 +61,8 @@ class TubeAdaptation {
         hedge_on_(p.hedge && std::isfinite(p.u_max)) {
     if (p.tube) check::band(p.band.lower, p.band.upper, "tube");
     if (p.parametrization != 1 && p.parametrization != 2) {
-      throw InvalidParameter("parametrization", "must be 1 or 2, got " +
-                                                    std::to_string(p.parametrization));
+      throw InvalidParameter("parametrization",
+                             "must be 1 or 2, got " + std::to_string(p.parametrization));
     }
     if (std::isnan(p.u_max) || !(p.u_max > 0.0)) {
       throw InvalidParameter("u_max", "must be > 0 (inf: no limit), got " + check::num(p.u_max));
@@ -75,10 +75,25 @@ class TubeAdaptation {
   //! The same adaptation at another compile-time size (fixed <-> dynamic).
   template <int M2>
   explicit TubeAdaptation(const TubeAdaptation<M2>& o)
-      : law_(o.law_), gain_(o.gain_), tube_(o.tube_), band_(o.band_), second_(o.second_),
-        dead_zone_(o.dead_zone_), u_max_(o.u_max_), limited_(o.limited_), hedge_on_(o.hedge_on_),
-        eta_(o.eta_), theta_(o.theta_), S_(o.S_), Sdz_(o.Sdz_), v_(o.v_), theta_c_(o.theta_c_), ua_(o.ua_),
-        uc_(o.uc_), u_cmd_(o.u_cmd_), hedge_(o.hedge_) {}
+      : law_(o.law_),
+        gain_(o.gain_),
+        tube_(o.tube_),
+        band_(o.band_),
+        second_(o.second_),
+        dead_zone_(o.dead_zone_),
+        u_max_(o.u_max_),
+        limited_(o.limited_),
+        hedge_on_(o.hedge_on_),
+        eta_(o.eta_),
+        theta_(o.theta_),
+        S_(o.S_),
+        Sdz_(o.Sdz_),
+        v_(o.v_),
+        theta_c_(o.theta_c_),
+        ua_(o.ua_),
+        uc_(o.uc_),
+        u_cmd_(o.u_cmd_),
+        hedge_(o.hedge_) {}
 
   //! Signals of one step from omega and S; no state changes. Returns u,
   //! limited to |u| <= u_max; not finite if the command is not.
@@ -142,7 +157,8 @@ class TubeAdaptation {
 
   //! Restores theta_I, theta_c and the band (already validated by the caller).
   template <class Derived>
-  void restore(const Eigen::MatrixBase<Derived>& theta_i, double theta_c, const Band& band) noexcept {
+  void restore(const Eigen::MatrixBase<Derived>& theta_i, double theta_c,
+               const Band& band) noexcept {
     law_.set_theta_i(theta_i);
     gain_.set_value(theta_c);
     band_ = band;
