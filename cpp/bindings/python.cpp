@@ -536,9 +536,10 @@ PYBIND11_MODULE(_core, m) {
       PyErr_SetObject(invalid.ptr(), invalid(e.parameter(), e.reason()).ptr());
     }
   });
-  auto simulation_error =
-      py::register_exception<tmrac::SimulationError>(m, "SimulationError", PyExc_RuntimeError);
-  simulation_error.doc() = "A run that cannot go on (a non-finite or diverging signal); says which step.";
+  auto simulation_error = py::register_exception<tmrac::SimulationError>(m, "SimulationError",
+                                                                         PyExc_RuntimeError);
+  simulation_error.doc() =
+      "A run that cannot go on (a non-finite or diverging signal); says which step.";
   m.attr("STATE_FEEDBACK_SIGNALS") = signal_names<tmrac::StateFeedbackRecord>();
   m.attr("OUTPUT_FEEDBACK_SIGNALS") = signal_names<tmrac::OutputFeedbackRecord>();
 
