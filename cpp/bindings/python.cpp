@@ -152,83 +152,20 @@ const double* float64_vector(py::handle x, Eigen::Index n) {
   return a.ndim() == 1 && a.shape(0) == n && aligned ? data : nullptr;
 }
 
-// ---- the signal table -------------------------------------------------------------------------
+// ---- the signal table (tmrac/records.hpp) -----------------------------------------------------
 
-//! Width of a recorded signal: one column, n, n + 1, 2n or the plant's order.
-enum Width { kOne, kN, kN1, k2N, kPlant };
-struct Signal {
-  const char* name;
-  Width width;
-};
-//! The signals each record holds, in the order of its fields: the one table from which
-//! the records are built and that Python reads (STATE_FEEDBACK_SIGNALS, ...).
-template <class Rec>
-constexpr std::array<Signal, 12> kSignals{};
-template <>
-constexpr std::array<Signal, 12> kSignals<tmrac::StateFeedbackRecord>{{{"x", kN},
-                                                                       {"xr", kN},
-                                                                       {"e", kN},
-                                                                       {"xr_lower", kN},
-                                                                       {"xr_upper", kN},
-                                                                       {"omega", kN1},
-                                                                       {"theta", kN1},
-                                                                       {"u", kOne},
-                                                                       {"ua", kOne},
-                                                                       {"uc", kOne},
-                                                                       {"S", kOne},
-                                                                       {"theta_c", kOne}}};
-template <>
-constexpr std::array<Signal, 12> kSignals<tmrac::OutputFeedbackRecord>{{{"x", kPlant},
-                                                                        {"omega", k2N},
-                                                                        {"theta", k2N},
-                                                                        {"y", kOne},
-                                                                        {"yr", kOne},
-                                                                        {"e", kOne},
-                                                                        {"yr_lower", kOne},
-                                                                        {"yr_upper", kOne},
-                                                                        {"u", kOne},
-                                                                        {"ua", kOne},
-                                                                        {"uc", kOne},
-                                                                        {"theta_c", kOne}}};
 template <class H>
 using RecordOf =
     std::conditional_t<kSF<H>, tmrac::StateFeedbackRecord, tmrac::OutputFeedbackRecord>;
-
-Eigen::Index width(Width w, Eigen::Index n, Eigen::Index n_plant) {
-  return w == kOne ? 1 : w == kN ? n : w == kN1 ? n + 1 : w == k2N ? 2 * n : n_plant;
-}
+using Pointers = std::array<double*, 12>;  // one per signal of a record
+static_assert(tmrac::kSignalCount<tmrac::StateFeedbackRecord> == 12 &&
+              tmrac::kSignalCount<tmrac::OutputFeedbackRecord> == 12);
 
 template <class Rec>
 py::tuple signal_names() {
   py::list out;
-  for (const Signal& s : kSignals<Rec>) out.append(s.name);
+  for (const tmrac::Signal& s : tmrac::Signals<Rec>::table) out.append(s.name);
   return py::tuple(out);
-}
-
-template <class Rec>
-std::size_t signal_index(const std::string& name) {
-  const auto& t = kSignals<Rec>;
-  const auto it = std::find_if(t.begin(), t.end(), [&](const Signal& s) { return name == s.name; });
-  if (it == t.end()) throw tmrac::InvalidParameter("signals", "unknown signal '" + name + "'");
-  return static_cast<std::size_t>(it - t.begin());
-}
-
-//! A record whose field k maps ptr[k] (rows x its width), or is empty (not recorded) for nullptr.
-template <class Rec, std::size_t... K>
-Rec make_record(const std::array<double*, 12>& ptr, Eigen::Index rows, Eigen::Index n,
-                Eigen::Index n_plant, std::index_sequence<K...>) {
-  constexpr auto& t = kSignals<Rec>;
-  auto field = [&](auto k) {  // a Map of the record field's type
-    const Eigen::Index r = ptr[k] ? rows : 0;
-    if constexpr (t[k].width == kOne) return Eigen::Map<VectorXd>(ptr[k], r);
-    else return Eigen::Map<tmrac::RowMatrix>(ptr[k], r, width(t[k].width, n, n_plant));
-  };
-  return Rec{field(std::integral_constant<std::size_t, K>{})...};
-}
-template <class Rec>
-Rec make_record(const std::array<double*, 12>& ptr, Eigen::Index rows, Eigen::Index n,
-                Eigen::Index n_plant) {
-  return make_record<Rec>(ptr, rows, n, n_plant, std::make_index_sequence<12>{});
 }
 
 // ---- simulation -------------------------------------------------------------------------------
@@ -290,14 +227,14 @@ void run_held(H& held, const Run& p, const CRefV& r, const CRefV& lo, const CRef
 //! their data in ptr, by the signal's index in the table.
 template <class Rec>
 py::dict allocate(const std::vector<std::string>& signals, const std::vector<py::ssize_t>& lead,
-                  Eigen::Index n, Eigen::Index n_plant, std::array<double*, 12>& ptr, bool frozen) {
+                  Eigen::Index n, Eigen::Index n_plant, Pointers& ptr, bool frozen) {
   py::dict out;
   for (const auto& name : signals) {
-    const std::size_t k = signal_index<Rec>(name);
+    const std::size_t k = tmrac::signal_index<Rec>(name);
     if (ptr[k]) continue;
     auto shape = lead;
-    const Width w = kSignals<Rec>[k].width;
-    if (w != kOne) shape.push_back(width(w, n, n_plant));
+    const tmrac::Width w = tmrac::Signals<Rec>::table[k].width;
+    if (w != tmrac::Width::one) shape.push_back(tmrac::columns(w, n, n_plant));
     py::array a = pooled(std::move(shape));
     ptr[k] = static_cast<double*>(a.mutable_data());
     out[name.c_str()] = frozen ? read_only(a) : a;
@@ -310,9 +247,9 @@ template <class H>
 py::dict simulate_one(H& held, const Run& p, const CRefV& r, const CRefV& lo, const CRefV& hi,
                       const CRefV& d, const std::vector<std::string>& signals) {
   const py::ssize_t rows = tmrac::recorded_rows(r.size(), p.opt), n = held.order();
-  std::array<double*, 12> ptr{};
+  Pointers ptr{};
   py::dict out = allocate<RecordOf<H>>(signals, {rows}, n, p.A.rows(), ptr, true);
-  auto rec = make_record<RecordOf<H>>(ptr, rows, n, p.A.rows());
+  auto rec = tmrac::make_record<RecordOf<H>>(ptr, rows, n, p.A.rows());
   py::gil_scoped_release release;
   run_held(held, p, r, lo, hi, d, rec);
   return out;
@@ -348,10 +285,10 @@ py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>
   }
   const py::ssize_t steps = r.cols(), n = cases ? ctrls[0]->order() : 0, nc = cases;
   const auto opt = options(1, max_abs, nullptr);
-  std::array<double*, 12> base{};
+  Pointers base{};
   py::dict out = allocate<Rec>(signals, {nc, steps}, n, n, base, false);
   // u and e feed the metrics, so they are recorded (into scratch) even when not kept.
-  const std::size_t k_u = signal_index<Rec>("u"), k_e = signal_index<Rec>("e");
+  const std::size_t k_u = tmrac::signal_index<Rec>("u"), k_e = tmrac::signal_index<Rec>("e");
   const char* metric[] = {"effort", "peak_abs_u", "final_abs_e", "rms_e"};
   double* m_out[4];
   for (int j = 0; j < 4; ++j) {
@@ -361,9 +298,9 @@ py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>
   py::gil_scoped_release release;
   tmrac::parallel_for(cases, n_threads, [&](std::size_t i) {
     std::vector<std::unique_ptr<double[]>> scratch;
-    std::array<double*, 12> ptr{};
+    Pointers ptr{};
     for (std::size_t k = 0; k < ptr.size(); ++k) {
-      const Eigen::Index w = width(kSignals<Rec>[k].width, n, n);
+      const Eigen::Index w = tmrac::columns(tmrac::Signals<Rec>::table[k].width, n, n);
       if (base[k]) {
         ptr[k] = base[k] + static_cast<Eigen::Index>(i) * steps * w;
       } else if (k == k_u || k == k_e) {
@@ -371,7 +308,7 @@ py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>
         ptr[k] = scratch.back().get();
       }
     }
-    auto rec = make_record<Rec>(ptr, steps, n, n);
+    auto rec = tmrac::make_record<Rec>(ptr, steps, n, n);
     auto row = [&](const CRefRM& m) {
       return m.rows() == 0 ? VectorXd() : VectorXd(m.row(m.rows() == 1 ? 0 : i).transpose());
     };

@@ -13,11 +13,10 @@
 #include "tmrac/errors.hpp"
 #include "tmrac/output_feedback.hpp"
 #include "tmrac/plant.hpp"
+#include "tmrac/records.hpp"
 #include "tmrac/state_feedback.hpp"
 
 namespace tmrac {
-
-using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 //! The loop produced a non-finite sample; `step()` tells where.
 class SimulationError : public std::runtime_error {
@@ -32,15 +31,6 @@ class SimulationError : public std::runtime_error {
  private:
   Eigen::Index step_;
   std::string reason_;
-};
-
-//! Row k holds the values at t_k = k h, before the update of step k.
-//! A field left empty (a Map of size 0) is not recorded.
-//! Matrices are steps x n (x, xr, e, xr_lower, xr_upper) or steps x (n+1)
-//! (omega, theta); vectors have one entry per step.
-struct StateFeedbackRecord {
-  Eigen::Map<RowMatrix> x, xr, e, xr_lower, xr_upper, omega, theta;
-  Eigen::Map<Eigen::VectorXd> u, ua, uc, S, theta_c;
 };
 
 //! Runs steps = r.size() steps from the initial states of plant and
@@ -248,13 +238,6 @@ void tube_edges(const StateFeedbackTMRAC<N>& ctrl, const Eigen::Ref<const Eigen:
     detail::advance_edges(edge_lo, edge_hi, ctrl.tube_enabled(), r(k), Band{lower(k), upper(k)});
   }
 }
-
-//! Row k holds the values at t_k = k h, before the update of step k.
-//! x is steps x n (plant state); omega, theta steps x 2n; the rest one entry per step.
-struct OutputFeedbackRecord {
-  Eigen::Map<RowMatrix> x, omega, theta;
-  Eigen::Map<Eigen::VectorXd> y, yr, e, yr_lower, yr_upper, u, ua, uc, theta_c;
-};
 
 //! As simulate() for state feedback; the plant must have an output c and
 //! pass check_output_plant() (relative degree one, minimum phase unless

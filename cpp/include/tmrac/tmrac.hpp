@@ -11,6 +11,7 @@
 #include "tmrac/parallel.hpp"
 #include "tmrac/plant.hpp"
 #include "tmrac/projection.hpp"
+#include "tmrac/records.hpp"
 #include "tmrac/reference_model.hpp"
 #include "tmrac/robust.hpp"
 #include "tmrac/simulate.hpp"
