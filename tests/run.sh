@@ -24,9 +24,8 @@ finish() {
   printf '%4ds  total\n' $((SECONDS - start))
 }
 
-stage "install the package and the build tools (pip)"
-"$PY" -m pip install --quiet --disable-pip-version-check ".[test]" "cmeel-eigen>=3.4,<4" "cmake>=3.18" ninja
-
+stage "install the build tools (pip: cmeel-eigen, cmake, ninja) and doctest"
+"$PY" -m pip install --quiet --disable-pip-version-check "cmeel-eigen>=3.4,<4" "cmake>=3.18" ninja
 if [ ! -f /usr/include/doctest/doctest.h ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq doctest-dev >/dev/null
@@ -45,14 +44,37 @@ cmake_tests() {  # build dir, ctest arguments, targets, then CMake arguments
   # shellcheck disable=SC2086
   ctest --test-dir "$dir" --output-on-failure $ctest_args
 }
+
+# The Release C++ tests need no Python package: they build and run in the background while
+# the package installs and the Python tests run, so that both cores stay busy (about a minute
+# and a half less on two cores); their output is shown when they end.
+mkdir -p build
+cmake_tests build/cpp "" all -DCMAKE_BUILD_TYPE=Release >build/cpp-release.log 2>&1 &
+release=$!
+trap 'kill "$release" 2>/dev/null || true' EXIT
+echo "   (C++ tests, Release: building and running in the background, log in build/cpp-release.log)"
+
+stage "install the package (pip, builds the extension)"
+"$PY" -m pip install --quiet --disable-pip-version-check ".[test]"
+
 stage "style: ruff (lint, format) and clang-format, read-only"
 PYTHON="$PY" bash tests/lint.sh
 
 stage "API reference: Sphinx over the docstrings, warnings as errors"
 PYTHON="$PY" bash docs/build.sh
 
-stage "C++ tests, Release (build and run, with the soak)"
-cmake_tests build/cpp "" all -DCMAKE_BUILD_TYPE=Release
+stage "Python tests (pytest)"
+"$PY" -m pytest -q "$@"
+
+stage "C++ tests, Release (the background job, with the soak)"
+release_status=0
+wait "$release" || release_status=$?
+cat build/cpp-release.log
+if [ "$release_status" != 0 ]; then
+  echo "C++ tests, Release: failed (status $release_status)" >&2
+  exit "$release_status"
+fi
+
 stage "C++ tests, Debug under AddressSanitizer + UBSan (build and run, no soak)"
 # -g1: line tables are all a sanitizer report needs, and the build is a fifth faster.
 # The soak and the two order-200 cases (tens of seconds unoptimised) run in Release only.
@@ -70,6 +92,4 @@ cmake -S examples/cpp/consumer -B build/consumer -G Ninja \
 cmake --build build/consumer
 ./build/consumer/embed_loop
 
-stage "Python tests (pytest)"
-"$PY" -m pytest -q "$@"
 finish
