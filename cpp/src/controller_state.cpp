@@ -4,11 +4,13 @@ namespace tmrac {
 namespace detail {
 
 void check_state(const ControllerState& s, Eigen::Index nr, Eigen::Index m, Eigen::Index nf,
-                 bool tube, int sign, double edge) {
+                 bool tube, int sign, double edge, const RobustModification& robust) {
   check::shape(s.xr, nr, 1, "state.xr");
   check::finite(s.xr, "state.xr");
   check::shape(s.theta_i, m, 1, "state.theta_i");
   check::finite(s.theta_i, "state.theta_i");
+  // A few ulps over the ball's radius: the norm of a state the projection scaled onto it.
+  robust::check_in_set(robust, s.theta_i, "state.theta_i", 1e-12);
   check::shape(s.x1, nf, 1, "state.x1");
   check::finite(s.x1, "state.x1");
   check::shape(s.x2, nf, 1, "state.x2");

@@ -46,6 +46,11 @@ void finite(double value, const char* name) {
 }
 
 namespace {
+[[noreturn]] void fail_unchecked(const char* name) {
+  throw InvalidParameter(name, "has entries too large to check (its eigenvalues overflow to "
+                               "non-finite values)");
+}
+
 double scale_of(const Eigen::MatrixXd& m) { return std::max(1.0, m.cwiseAbs().maxCoeff()); }
 }  // namespace
 
@@ -67,6 +72,7 @@ void positive_definite(const Eigen::MatrixXd& m, const char* name) {
   finite(m, name);
   symmetric(m, name);
   const double lo = min_eigenvalue(m);
+  if (!std::isfinite(lo)) fail_unchecked(name);
   if (!(lo > 0.0)) {
     throw InvalidParameter(name, "must be positive definite, smallest eigenvalue is " + num(lo));
   }
@@ -77,6 +83,7 @@ void positive_semidefinite(const Eigen::MatrixXd& m, const char* name) {
   finite(m, name);
   symmetric(m, name);
   const double lo = min_eigenvalue(m);
+  if (!std::isfinite(lo)) fail_unchecked(name);
   if (lo < -semidefinite_tolerance * scale_of(m)) {
     throw InvalidParameter(name,
                            "must be positive semidefinite, smallest eigenvalue is " + num(lo));
@@ -93,6 +100,7 @@ void hurwitz(const Eigen::MatrixXd& m, const char* name) {
   square(m, name);
   finite(m, name);
   const double abscissa = spectral_abscissa(m);
+  if (!std::isfinite(abscissa)) fail_unchecked(name);
   if (!(abscissa < 0.0)) {
     throw InvalidParameter(name, "must be Hurwitz (all eigenvalues with negative real part), "
                                  "largest real part is " +

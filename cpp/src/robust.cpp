@@ -26,12 +26,18 @@ void check(const RobustModification& r, Eigen::Index m, const Eigen::VectorXd& t
       throw InvalidParameter("theta_box", "needs lower <= upper in every entry, no NaN");
     }
   }
-  if (theta0.norm() > r.ball_radius) {
-    throw InvalidParameter("theta0", "lies outside the ball |theta_I| <= theta_max");
+  check_in_set(r, theta0, "theta0", 0.0);
+}
+
+void check_in_set(const RobustModification& r, const Eigen::VectorXd& theta_i, const char* name,
+                  double rel_tol) {
+  if (theta_i.norm() > r.ball_radius * (1.0 + rel_tol)) {
+    throw InvalidParameter(name, "lies outside the ball |theta_I| <= theta_max");
   }
-  if (box && ((theta0.array() < r.box_lower.array()).any() ||
-              (theta0.array() > r.box_upper.array()).any())) {
-    throw InvalidParameter("theta0", "lies outside the box theta_box");
+  const bool box = r.box_lower.size() != 0 || r.box_upper.size() != 0;
+  if (box && ((theta_i.array() < r.box_lower.array()).any() ||
+              (theta_i.array() > r.box_upper.array()).any())) {
+    throw InvalidParameter(name, "lies outside the box theta_box");
   }
 }
 

@@ -14,6 +14,12 @@ void check_options(const SimulationOptions& o) {
 }
 
 void throw_diverged(Eigen::Index k, StepStatus status, const SimulationOptions& o) {
+  if (status == StepStatus::control_lost) {
+    throw SimulationError(k, "control_lost: the command exceeded the actuator limit u_max by "
+                             "more than " +
+                                 check::num(control_lost_factor) +
+                                 " u_max, the plant is past what the limited actuator can hold");
+  }
   if (status != StepStatus::ok) throw SimulationError(k, "the closed loop diverged: non-finite u");
   throw SimulationError(k, "the closed loop left |u| <= max_abs = " + check::num(o.max_abs));
 }

@@ -42,7 +42,8 @@ tmrac_add_test_target(
   test_fixed_vs_dynamic.cpp
   test_inert_options.cpp
   test_projection.cpp
-  test_simulate.cpp)
+  test_simulate.cpp
+  test_reliability.cpp)
 
 # Separate executable: EIGEN_RUNTIME_NO_MALLOC must be set for every translation
 # unit of the test that includes Eigen. The library it links is built without it:

@@ -2,15 +2,44 @@
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 from ._core import InvalidParameterError
 
 
+class InvalidParameterTypeError(InvalidParameterError, TypeError):
+    """A parameter of the wrong type (a string, a bool, a complex number or ``None`` where a
+    real number is expected): both an :class:`InvalidParameterError` (a ``ValueError``, as
+    every bad input) and a ``TypeError``."""
+
+
+def _is_real(x):
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
 def _float_array(name, value):
+    """value as a float array; only real numbers (int or float, not bool, str, complex or
+    None) are taken: nothing is parsed or silently dropped."""
     try:
-        arr = np.asarray(value, dtype=float)
+        raw = np.asarray(value)
     except (TypeError, ValueError) as exc:
+        raise InvalidParameterError(f"{name}: expected numbers, got {value!r}") from exc
+    kind = raw.dtype.kind
+    if kind == "O":
+        bad = [x for x in raw.flat if not _is_real(x)][:1]
+        ok = not bad
+        bad = bad[0] if bad else None
+    else:
+        ok = kind in "iuf"
+        bad = value if raw.ndim == 0 else (raw.flat[0] if raw.size else value)
+    if not ok:
+        what = "a number" if raw.ndim == 0 else "real numbers"
+        raise InvalidParameterTypeError(name, f"expected {what}, got {bad!r}")
+    try:
+        arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidParameterError(f"{name}: expected numbers, got {value!r}") from exc
     return arr
 

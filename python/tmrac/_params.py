@@ -258,7 +258,8 @@ PARAMS = (
         "float",
         r"""float
     Actuator limit: the returned ``u`` is clipped to :math:`|u| \le u_{max}`; default inf.
-    ``u_command`` holds the value before the limit.""",
+    ``u_command`` holds the value before the limit. A command beyond the limit by more
+    than ``10 u_max`` sets ``status`` to ``StepStatus.control_lost``.""",
         np.inf,
     ),
     _robust(
@@ -269,7 +270,8 @@ PARAMS = (
     model's input, so the tracking error the adaptation sees excludes what the actuator
     could not deliver (pseudo-control hedging). :math:`\hat\theta_r = 1 + \theta_c` when
     :math:`\theta_c` is adapted, else the r-gain clipped to :math:`s\hat\theta_r \ge
-    \epsilon`. Default true.""",
+    \epsilon`; the deficit :math:`u - u_{command}` it uses is bounded by ``10 u_max``, so
+    the reference model stays bounded when the plant runs away. Default true.""",
         True,
     ),
 )
@@ -323,6 +325,10 @@ def tube(value, name="tube"):
     """``None``, or ``(lower, upper)`` as floats."""
     if value is None:
         return None
+    if isinstance(value, (str, bytes)):
+        raise _arrays.InvalidParameterTypeError(
+            name, f"expected (lower, upper) or None, got {value!r}"
+        )
     try:
         lower, upper = value
     except (TypeError, ValueError) as exc:
@@ -369,9 +375,17 @@ def convert(p, value, sizes):
     except (TypeError, ValueError) as exc:
         raise InvalidParameterError(p.name, "expected (lower, upper)") from exc
     return (
-        _arrays.vector(f"{p.name} lower", np.broadcast_to(lower, (size,)), size),
-        _arrays.vector(f"{p.name} upper", np.broadcast_to(upper, (size,)), size),
+        _box_corner(f"{p.name} lower", lower, size),
+        _box_corner(f"{p.name} upper", upper, size),
     )
+
+
+def _box_corner(name, value, size):
+    """A box corner: a number (every entry) or ``size`` entries."""
+    arr = _arrays._float_array(name, value)
+    if arr.ndim == 0:
+        return np.full(size, float(arr))
+    return _arrays.vector(name, arr, size)
 
 
 def core_parameters(kind, values, **sizes):

@@ -7,6 +7,9 @@ from ._core import StepStatus
 from ._errors import InvalidParameterError
 from .models import coerce_reference
 
+# The statuses of a step that refused its sample (control_lost: the sample was used).
+_REJECTED = (StepStatus.invalid_input, StepStatus.invalid_output)
+
 STATE_FORMAT = "tmrac.controller_state"
 STATE_VERSION = 1
 _STATE_KEYS = {
@@ -52,7 +55,7 @@ class _Controller:
 
             def step(*args, **kwargs):
                 u = core_step(*args, **kwargs)
-                if self.status != StepStatus.ok:
+                if self.status in _REJECTED:
                     raise BadSampleError(
                         f"step: sample rejected ({self.status.name}); state left untouched"
                     )
@@ -156,7 +159,7 @@ class _Controller:
     @property
     def ok(self) -> bool:
         """Whether the last step used its sample."""
-        return self.status == StepStatus.ok
+        return self.status not in _REJECTED
 
 
 class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
@@ -190,7 +193,10 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
         ua, uc, u`` hold that step's values (all at :math:`t_k`); ``xr_state``,
         ``theta_i_state`` and ``theta_c_state`` hold the state carried to the next step.
         ``status`` tells whether the sample was used: a non-finite ``x`` or ``r``
-        returns the last good ``u`` and leaves every state untouched.
+        returns the last good ``u`` and leaves every state untouched;
+        ``StepStatus.control_lost`` means it was used (``u`` limited, state advanced) but the
+        command exceeded ``u_max`` by more than 10 ``u_max``: the plant is past what the
+        limited actuator can hold (``simulate`` raises ``SimulationError`` there).
     """
 
     def __init__(self, *args, **kwargs):

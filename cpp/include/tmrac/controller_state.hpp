@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "tmrac/errors.hpp"
+#include "tmrac/robust.hpp"
 #include "tmrac/tube.hpp"
 
 namespace tmrac {
@@ -22,9 +23,10 @@ struct ControllerState {
 
 namespace detail {
 
-//! Throws InvalidParameter naming the first field that does not fit.
+//! Throws InvalidParameter naming the first field that does not fit; theta_i
+//! must lie in the projection set of `robust`, as theta0 must at construction.
 void check_state(const ControllerState& s, Eigen::Index nr, Eigen::Index m, Eigen::Index nf,
-                 bool tube, int sign, double edge);
+                 bool tube, int sign, double edge, const RobustModification& robust);
 
 }  // namespace detail
 }  // namespace tmrac

@@ -8,10 +8,17 @@
 
 namespace tmrac {
 
+//! Largest |A|_1 h that zoh() accepts: up to it the relative error of Gamma
+//! stays below ~1e-10 (it grows about linearly in |A|_1 h).
+inline constexpr double zoh_max_norm_step = 1e6;
+
 //! Discrete pair of `x' = A x + b u` with `u` held on `[kh, (k+1)h)`:
 //! `Phi = e^{A h}`, `Gamma = ∫_0^h e^{A τ} dτ b`, from one exponential of the
 //! augmented matrix [[A, b], [0, 0]] h (Eigen's MatrixFunctions, in
-//! cpp/src/discretization.cpp). Allocates; call at setup only.
+//! cpp/src/discretization.cpp). Allocates; call at setup only. Throws
+//! InvalidParameter for non-finite A or b ("A", "b"), h not > 0 or
+//! |A|_1 h > zoh_max_norm_step ("dt"; the result would lose accuracy) and
+//! for a result that overflows ("A").
 void zoh(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, double h, Eigen::MatrixXd& Phi,
          Eigen::VectorXd& Gamma);
 

@@ -131,7 +131,7 @@ class OutputFeedbackTMRAC
       filter_y_.advance(y);
     }
     core_.advance();
-    status_ = StepStatus::ok;
+    status_ = core_.control_lost() ? StepStatus::control_lost : StepStatus::ok;
     return u_;
   }
 
@@ -166,7 +166,7 @@ class OutputFeedbackTMRAC
   //! nothing if it does not fit this controller.
   void set_state(const ControllerState& s) {
     detail::check_state(s, reference_.order(), 2 * n_, n_ - 1, core_.tube_enabled(), core_.sign(),
-                        core_.correction().edge());
+                        core_.correction().edge(), core_.law().robust());
     ref_.set_state(s.xr);
     if (n_ > 1) {
       filter_u_.set_state(s.x1);

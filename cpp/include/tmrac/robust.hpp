@@ -42,5 +42,11 @@ inline double switching_sigma(double norm, double sigma0, double M0) noexcept {
 //! Validates the settings for regressor size m and the initial theta0.
 void check(const RobustModification& r, Eigen::Index m, const Eigen::VectorXd& theta0);
 
+//! Throws InvalidParameter(name) if theta_i lies outside the projection set
+//! (ball, box); the ball's radius is widened by rel_tol (a projected state's
+//! norm can exceed it by rounding).
+void check_in_set(const RobustModification& r, const Eigen::VectorXd& theta_i, const char* name,
+                  double rel_tol);
+
 }  // namespace robust
 }  // namespace tmrac

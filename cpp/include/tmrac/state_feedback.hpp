@@ -135,7 +135,7 @@ class StateFeedbackTMRAC
   //! nothing if it does not fit this controller.
   void set_state(const ControllerState& s) {
     detail::check_state(s, n_, n_ + 1, 0, core_.tube_enabled(), core_.sign(),
-                        core_.correction().edge());
+                        core_.correction().edge(), core_.law().robust());
     ref_.set_state(s.xr);
     core_.restore(s.theta_i, s.theta_c, core_.tube_enabled() ? s.band : core_.band());
     u_ = s.u;
@@ -177,7 +177,7 @@ class StateFeedbackTMRAC
     u_ = u;
     ref_.advance(core_.reference_input(r));
     core_.advance();
-    status_ = StepStatus::ok;
+    status_ = core_.control_lost() ? StepStatus::control_lost : StepStatus::ok;
     return u_;
   }
 

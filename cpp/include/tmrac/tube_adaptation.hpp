@@ -42,6 +42,13 @@ struct AdaptationParameters {
   bool hedge{true};
 };
 
+//! A command beyond the actuator limit by more than control_lost_factor * u_max
+//! (|u_command - u| > 10 u_max) means the plant is past what the limited actuator can
+//! hold: the step reports StepStatus::control_lost, and the hedge takes the deficit
+//! clamped to that size, so the reference model's input stays within
+//! r + u_c +/- control_lost_factor * u_max / |theta_r estimate| (<= 10 u_max / eps).
+inline constexpr double control_lost_factor = 10.0;
+
 template <int M = Eigen::Dynamic>
 class TubeAdaptation {
  public:
@@ -93,7 +100,8 @@ class TubeAdaptation {
         ua_(o.ua_),
         uc_(o.uc_),
         u_cmd_(o.u_cmd_),
-        hedge_(o.hedge_) {}
+        hedge_(o.hedge_),
+        lost_(o.lost_) {}
 
   //! Signals of one step from omega and S; no state changes. Returns u,
   //! limited to |u| <= u_max; not finite if the command is not.
@@ -118,6 +126,7 @@ class TubeAdaptation {
     }
     u_cmd_ = ua_ + uc_;
     hedge_ = 0.0;
+    lost_ = false;
     // Without a limit u is the command itself (the clamp would lengthen u's latency chain);
     // a non-finite u is the caller's to refuse either way.
     return limited_ ? limit() : u_cmd_;
@@ -138,6 +147,9 @@ class TubeAdaptation {
   double hedge() const noexcept { return hedge_; }
   //! u before the actuator limit.
   double u_command() const noexcept { return u_cmd_; }
+  //! Whether the last compute()'s command exceeded the limit by more than
+  //! control_lost_factor * u_max (never without a finite u_max).
+  bool control_lost() const noexcept { return lost_; }
 
   void reset() noexcept {
     law_.reset();
@@ -146,6 +158,7 @@ class TubeAdaptation {
     law_.gains(eta_, theta_);
     theta_c_ = gain_.value();
     S_ = Sdz_ = v_ = ua_ = uc_ = u_cmd_ = hedge_ = 0.0;
+    lost_ = false;
   }
 
   bool set_band(double lower, double upper) noexcept {
@@ -186,10 +199,18 @@ class TubeAdaptation {
   template <int>
   friend class TubeAdaptation;
 
-  //! u_cmd_ limited to |u| <= u_max, the hedge set; NaN for a non-finite command.
+  //! u_cmd_ limited to |u| <= u_max, the hedge and lost_ set; NaN for a non-finite command.
   double limit() noexcept {
     const double u = std::clamp(u_cmd_, -u_max_, u_max_);
-    if (hedge_on_ && u != u_cmd_) hedge_ = (u - u_cmd_) / theta_r_estimate();
+    if (u != u_cmd_) {
+      // Bounded: through Gamma_p the hedge feeds x_r back into itself with a gain that grows
+      // as |omega|^2, a loop that goes unstable in discrete time once the plant runs away.
+      double deficit = u - u_cmd_;
+      const double cap = control_lost_factor * u_max_;
+      lost_ = std::abs(deficit) > cap;
+      if (lost_) deficit = std::copysign(cap, deficit);
+      if (hedge_on_) hedge_ = deficit / theta_r_estimate();
+    }
     return std::isfinite(u_cmd_) ? u : std::numeric_limits<double>::quiet_NaN();
   }
 
@@ -216,6 +237,7 @@ class TubeAdaptation {
   // Sdz_: dz(S), the dead-zoned S that advance() feeds theta_c.
   double S_ = 0.0, Sdz_ = 0.0, v_ = 0.0, theta_c_ = 0.0, ua_ = 0.0, uc_ = 0.0;
   double u_cmd_ = 0.0, hedge_ = 0.0;
+  bool lost_ = false;  // the command exceeded the limit by more than control_lost_factor u_max
 };
 
 //! The accessors every controller forwards to its TubeAdaptation (CRTP:
@@ -240,6 +262,8 @@ class AdaptationAccessors {
   // Signals of the last step.
   //! u before the actuator limit (equal to u without one).
   double u_command() const noexcept { return core().u_command(); }
+  //! Whether the last step's command exceeded u_max by more than control_lost_factor * u_max.
+  bool control_lost() const noexcept { return core().control_lost(); }
   //! What hedging added to the reference model's input this step.
   double hedge() const noexcept { return core().hedge(); }
   const Regressor& eta() const noexcept { return core().eta(); }
