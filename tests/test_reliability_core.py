@@ -181,7 +181,8 @@ def test_hedged_runaway_is_reported_as_control_lost():
     with pytest.raises(tmrac.SimulationError, match="control_lost") as info:
         tmrac.simulate(plant(), ctrl, r=3.0, t_final=10.0)
     step = int(re.search(r"step (\d+)", str(info.value)).group(1))
-    assert 2.0 < step * EX1["dt"] < 6.0  # the command passes 22 = 11 u_max at ~4 s
+    # the command passes 51 u_max at 5.57 s, before the unbounded hedge blew up (~6 s)
+    assert 4.0 < step * EX1["dt"] < 5.9
 
 
 @pytest.mark.parametrize("hedge", [True, False])
@@ -192,7 +193,7 @@ def test_hedged_reference_model_stays_bounded_when_the_plant_runs_away(hedge):
     phi, gamma = tmrac.zoh(np.array([[EX1["a"]]]), np.array([EX1["b"]]), EX1["dt"])
     x = np.zeros(1)
     lost_at, peak_xr = None, 0.0
-    for k in range(8000):
+    for k in range(8000):  # 8 s: past the loss at 5.6 s
         u = ctrl.step(x, 3.0)
         assert ctrl.ok and abs(u) <= 2.0
         if lost_at is None and ctrl.status != tmrac.StepStatus.ok:
@@ -202,6 +203,6 @@ def test_hedged_reference_model_stays_bounded_when_the_plant_runs_away(hedge):
     assert lost_at is not None and ctrl.status == ctrl.status.__class__(3)
     assert x[0] > 100.0  # the plant is lost either way (measured 420-530 at 8 s)
     if hedge:
-        # |x_r| <= |b_r/a_r| (|r| + |u_c| + 10 u_max / eps) = 0.4 (3 + 1 + 40)
-        assert peak_xr < 0.4 * 44
+        # |x_r| <= |b_r/a_r| (|r| + |u_c| + 50 u_max / eps) = 0.4 (3 + 1 + 200) = 81.6
+        assert peak_xr < 0.4 * 204
     assert np.isfinite(ctrl.get_state()["theta_i"]).all()

@@ -96,11 +96,11 @@ TEST_CASE_TEMPLATE("hedging on a plant past its reach: control_lost, x_r bounded
                    std::integral_constant<int, 1>, std::integral_constant<int, Eigen::Dynamic>) {
   double x_end = 0.0;
   const auto [lost, peak] = runaway<T::value>(true, 10000, x_end);
-  CHECK(lost > 2000);  // the command exceeds 11 u_max at about 4 s
-  CHECK(lost < 6000);
+  CHECK(lost > 4000);  // the command exceeds 51 u_max at 5.57 s (x = 38)
+  CHECK(lost < 5900);  // before the unbounded hedge blew up (x_r = 1e190 at 6 s)
   CHECK(x_end > 1e3);  // the plant is lost
-  // |x_r| <= |b_r / a_r| (|r| + |u_c| + 10 u_max / eps) = 0.4 (3 + 1 + 40)
-  CHECK(peak < 0.4 * 44.0);
+  // |x_r| <= |b_r / a_r| (|r| + |u_c| + 50 u_max / eps) = 0.4 (3 + 1 + 200) = 81.6
+  CHECK(peak < 0.4 * 204.0);
 }
 
 TEST_CASE("a loop that holds its plant never reports control_lost") {

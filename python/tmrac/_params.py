@@ -259,7 +259,7 @@ PARAMS = (
         r"""float
     Actuator limit: the returned ``u`` is clipped to :math:`|u| \le u_{max}`; default inf.
     ``u_command`` holds the value before the limit. A command beyond the limit by more
-    than ``10 u_max`` sets ``status`` to ``StepStatus.control_lost``.""",
+    than ``50 u_max`` sets ``status`` to ``StepStatus.control_lost``.""",
         np.inf,
     ),
     _robust(
@@ -270,7 +270,7 @@ PARAMS = (
     model's input, so the tracking error the adaptation sees excludes what the actuator
     could not deliver (pseudo-control hedging). :math:`\hat\theta_r = 1 + \theta_c` when
     :math:`\theta_c` is adapted, else the r-gain clipped to :math:`s\hat\theta_r \ge
-    \epsilon`; the deficit :math:`u - u_{command}` it uses is bounded by ``10 u_max``, so
+    \epsilon`; the deficit :math:`u - u_{command}` it uses is bounded by ``50 u_max``, so
     the reference model stays bounded when the plant runs away. Default true.""",
         True,
     ),

@@ -195,7 +195,7 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
         ``status`` tells whether the sample was used: a non-finite ``x`` or ``r``
         returns the last good ``u`` and leaves every state untouched;
         ``StepStatus.control_lost`` means it was used (``u`` limited, state advanced) but the
-        command exceeded ``u_max`` by more than 10 ``u_max``: the plant is past what the
+        command exceeded ``u_max`` by more than 50 ``u_max``: the plant is past what the
         limited actuator can hold (``simulate`` raises ``SimulationError`` there).
     """
 

@@ -43,11 +43,12 @@ struct AdaptationParameters {
 };
 
 //! A command beyond the actuator limit by more than control_lost_factor * u_max
-//! (|u_command - u| > 10 u_max) means the plant is past what the limited actuator can
+//! (|u_command - u| > 50 u_max) means the plant is past what the limited actuator can
 //! hold: the step reports StepStatus::control_lost, and the hedge takes the deficit
 //! clamped to that size, so the reference model's input stays within
-//! r + u_c +/- control_lost_factor * u_max / |theta_r estimate| (<= 10 u_max / eps).
-inline constexpr double control_lost_factor = 10.0;
+//! r + u_c +/- control_lost_factor * u_max / |theta_r estimate| (<= 50 u_max / eps).
+//! 50: the hedged and unhedged test configurations recover from transients of 20-30 u_max.
+inline constexpr double control_lost_factor = 50.0;
 
 template <int M = Eigen::Dynamic>
 class TubeAdaptation {
