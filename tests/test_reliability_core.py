@@ -200,7 +200,11 @@ def test_hedged_reference_model_stays_bounded_when_the_plant_runs_away(hedge):
             lost_at = k
         peak_xr = max(peak_xr, abs(ctrl.xr[0]))
         x = phi @ x + gamma * u
-    assert lost_at is not None and ctrl.status == ctrl.status.__class__(3)
+    control_lost = tmrac.StepStatus(3)  # StepStatus.control_lost once the binding names it
+    if hedge:
+        assert lost_at is not None and ctrl.status == control_lost
+    else:  # without a hedge a command beyond the limit is wind-up, not reported (as before)
+        assert lost_at is None
     assert x[0] > 100.0  # the plant is lost either way (measured 420-530 at 8 s)
     if hedge:
         # |x_r| <= |b_r/a_r| (|r| + |u_c| + 50 u_max / eps) = 0.4 (3 + 1 + 200) = 81.6

@@ -103,6 +103,12 @@ TEST_CASE_TEMPLATE("hedging on a plant past its reach: control_lost, x_r bounded
   CHECK(peak < 0.4 * 204.0);
 }
 
+TEST_CASE("without a hedge a runaway is wind-up, not reported (as before)") {
+  double x_end = 0.0;
+  CHECK(runaway<Eigen::Dynamic>(false, 8000, x_end).first == -1);
+  CHECK(x_end > 100.0);
+}
+
 TEST_CASE("a loop that holds its plant never reports control_lost") {
   double x_end = 0.0;
   tt::Case c = tt::example1();

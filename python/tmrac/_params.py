@@ -258,8 +258,8 @@ PARAMS = (
         "float",
         r"""float
     Actuator limit: the returned ``u`` is clipped to :math:`|u| \le u_{max}`; default inf.
-    ``u_command`` holds the value before the limit. A command beyond the limit by more
-    than ``50 u_max`` sets ``status`` to ``StepStatus.control_lost``.""",
+    ``u_command`` holds the value before the limit. With ``hedge``, a command beyond the
+    limit by more than ``50 u_max`` sets ``status`` to ``StepStatus.control_lost``.""",
         np.inf,
     ),
     _robust(

@@ -194,9 +194,9 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
         ``theta_i_state`` and ``theta_c_state`` hold the state carried to the next step.
         ``status`` tells whether the sample was used: a non-finite ``x`` or ``r``
         returns the last good ``u`` and leaves every state untouched;
-        ``StepStatus.control_lost`` means it was used (``u`` limited, state advanced) but the
-        command exceeded ``u_max`` by more than 50 ``u_max``: the plant is past what the
-        limited actuator can hold (``simulate`` raises ``SimulationError`` there).
+        ``StepStatus.control_lost`` (hedging only) means it was used (``u`` limited, state
+        advanced) but the command exceeded ``u_max`` by more than 50 ``u_max``: the plant is
+        past what the limited actuator can hold (``simulate`` raises ``SimulationError``).
     """
 
     def __init__(self, *args, **kwargs):

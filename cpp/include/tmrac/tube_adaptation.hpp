@@ -42,8 +42,8 @@ struct AdaptationParameters {
   bool hedge{true};
 };
 
-//! A command beyond the actuator limit by more than control_lost_factor * u_max
-//! (|u_command - u| > 50 u_max) means the plant is past what the limited actuator can
+//! With hedging, a command beyond the actuator limit by more than control_lost_factor *
+//! u_max (|u_command - u| > 50 u_max) means the plant is past what the limited actuator can
 //! hold: the step reports StepStatus::control_lost, and the hedge takes the deficit
 //! clamped to that size, so the reference model's input stays within
 //! r + u_c +/- control_lost_factor * u_max / |theta_r estimate| (<= 50 u_max / eps).
@@ -149,7 +149,7 @@ class TubeAdaptation {
   //! u before the actuator limit.
   double u_command() const noexcept { return u_cmd_; }
   //! Whether the last compute()'s command exceeded the limit by more than
-  //! control_lost_factor * u_max (never without a finite u_max).
+  //! control_lost_factor * u_max, with hedging (never without: wind-up is not reported).
   bool control_lost() const noexcept { return lost_; }
 
   void reset() noexcept {
@@ -203,14 +203,14 @@ class TubeAdaptation {
   //! u_cmd_ limited to |u| <= u_max, the hedge and lost_ set; NaN for a non-finite command.
   double limit() noexcept {
     const double u = std::clamp(u_cmd_, -u_max_, u_max_);
-    if (u != u_cmd_) {
+    if (hedge_on_ && u != u_cmd_) {
       // Bounded: through Gamma_p the hedge feeds x_r back into itself with a gain that grows
       // as |omega|^2, a loop that goes unstable in discrete time once the plant runs away.
       double deficit = u - u_cmd_;
       const double cap = control_lost_factor * u_max_;
       lost_ = std::abs(deficit) > cap;
       if (lost_) deficit = std::copysign(cap, deficit);
-      if (hedge_on_) hedge_ = deficit / theta_r_estimate();
+      hedge_ = deficit / theta_r_estimate();
     }
     return std::isfinite(u_cmd_) ? u : std::numeric_limits<double>::quiet_NaN();
   }
