@@ -477,6 +477,7 @@ PYBIND11_MODULE(_core, m) {
                                                                          PyExc_RuntimeError);
   simulation_error.doc() =
       "A run that cannot go on (a non-finite or diverging signal); says which step.";
+  m.attr("MAX_ORDER") = tmrac::max_order;
   m.attr("STATE_FEEDBACK_SIGNALS") = signal_names<tmrac::StateFeedbackRecord>();
   m.attr("OUTPUT_FEEDBACK_SIGNALS") = signal_names<tmrac::OutputFeedbackRecord>();
 
@@ -541,7 +542,8 @@ PYBIND11_MODULE(_core, m) {
   py::enum_<tmrac::StepStatus>(m, "StepStatus")
       .value("ok", tmrac::StepStatus::ok)
       .value("invalid_input", tmrac::StepStatus::invalid_input)
-      .value("invalid_output", tmrac::StepStatus::invalid_output);
+      .value("invalid_output", tmrac::StepStatus::invalid_output)
+      .value("control_lost", tmrac::StepStatus::control_lost);
 
   using R = tmrac::RobustModification;
   py::class_<R>(m, "RobustModification", "The C++ robust-modification settings.")

@@ -72,7 +72,10 @@ Eigen::VectorXd checked_lambda(const Eigen::VectorXd& lambda, Eigen::Index n) {
 }
 
 Eigen::Index checked_output_order(Eigen::Index order) {
-  if (order < 1) throw InvalidParameter("order", "must be >= 1, got " + std::to_string(order));
+  if (order < 1 || order > max_order) {
+    throw InvalidParameter("order", "must be in 1.." + std::to_string(max_order) + ", got " +
+                                        std::to_string(order));
+  }
   return order;
 }
 

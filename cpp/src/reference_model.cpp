@@ -5,6 +5,11 @@ namespace tmrac {
 ReferenceModel::ReferenceModel(const Eigen::MatrixXd& A_r, const Eigen::VectorXd& b_r,
                                const Eigen::VectorXd& c_r)
     : A(A_r), b(b_r), c(c_r) {
+  check::square(A, "A_r");
+  if (A.rows() > max_order) {
+    throw InvalidParameter("A_r", "has order " + std::to_string(A.rows()) +
+                                      "; supported orders are 1.." + std::to_string(max_order));
+  }
   check::hurwitz(A, "A_r");
   check::shape(b, A.rows(), 1, "b_r");
   check::finite(b, "b_r");

@@ -6,6 +6,7 @@ a thin numpy layer over them.
 
 from . import interop
 from ._core import InvalidParameterError, SimulationError, StepStatus, solve_lyapunov, zoh
+from ._errors import InvalidParameterTypeError
 from ._version import __version__
 from .controllers import BadSampleError, OutputFeedbackTMRAC, StateFeedbackTMRAC
 from .models import LinearPlant, ReferenceModel
@@ -32,6 +33,7 @@ __all__ = [
     "BadSampleError",
     "BatchResult",
     "InvalidParameterError",
+    "InvalidParameterTypeError",
     "LinearPlant",
     "OutputFeedbackResult",
     "OutputFeedbackTMRAC",

@@ -28,6 +28,8 @@ class SimulationError(RuntimeError): ...
 
 #: The signals a run records, in the order of the C++ record's fields (one table in C++).
 STATE_FEEDBACK_SIGNALS: tuple[str, ...]
+#: The largest plant order a controller is built for (tmrac::max_order).
+MAX_ORDER: int
 OUTPUT_FEEDBACK_SIGNALS: tuple[str, ...]
 
 # ---- free functions -----------------------------------------------------------
@@ -59,11 +61,12 @@ def check_output_plant(
 # ---- enum ---------------------------------------------------------------------
 
 class StepStatus:
-    """pybind11 enum (not an enum.Enum): ok, invalid_input, invalid_output."""
+    """pybind11 enum (not an enum.Enum): ok, invalid_input, invalid_output, control_lost."""
 
     ok: ClassVar[StepStatus]
     invalid_input: ClassVar[StepStatus]
     invalid_output: ClassVar[StepStatus]
+    control_lost: ClassVar[StepStatus]
     __members__: ClassVar[dict[str, StepStatus]]
     def __init__(self, value: _Int) -> None: ...
     @property

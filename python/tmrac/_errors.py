@@ -36,3 +36,9 @@ class InvalidParameterError(ValueError):
             type(self),
             (self.parameter, self.reason) if self.parameter is not None else (self.reason,),
         )
+
+
+class InvalidParameterTypeError(InvalidParameterError, TypeError):
+    """A parameter of the wrong type (a string, a bool, a complex number or ``None`` where a
+    real number is expected): both an :class:`InvalidParameterError` (a ``ValueError``, as
+    every bad input) and a ``TypeError``."""

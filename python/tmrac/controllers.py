@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from . import _arrays, _core, _params
 from ._core import StepStatus
 from ._errors import InvalidParameterError
 from .models import coerce_reference
+
+# The statuses of a step that refused its sample (control_lost: the sample was used).
+_REJECTED = (StepStatus.invalid_input, StepStatus.invalid_output)
 
 STATE_FORMAT = "tmrac.controller_state"
 STATE_VERSION = 1
@@ -22,6 +27,16 @@ _STATE_KEYS = {
     "u",
     "tube",
 }
+
+
+def _is(value, expected):
+    """``value == expected`` for a str or int field of a saved state, False for anything
+    else (an array there would make ``==`` elementwise)."""
+    if isinstance(expected, str):
+        return isinstance(value, str) and value == expected
+    return (
+        isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value == expected
+    )
 
 
 class BadSampleError(ValueError):
@@ -52,7 +67,7 @@ class _Controller:
 
             def step(*args, **kwargs):
                 u = core_step(*args, **kwargs)
-                if self.status != StepStatus.ok:
+                if self.status in _REJECTED:
                     raise BadSampleError(
                         f"step: sample rejected ({self.status.name}); state left untouched"
                     )
@@ -106,12 +121,12 @@ class _Controller:
             raise InvalidParameterError(
                 f"state: missing keys {sorted(missing)}, unknown keys {sorted(unknown)}"
             )
-        if state["format"] != STATE_FORMAT or state["version"] != STATE_VERSION:
+        if not (_is(state["format"], STATE_FORMAT) and _is(state["version"], STATE_VERSION)):
             raise InvalidParameterError(
                 f"state: format/version {state['format']!r}/{state['version']!r} not supported "
                 f"(expected {STATE_FORMAT!r}/{STATE_VERSION})"
             )
-        if state["controller"] != type(self).__name__ or state["order"] != self.order:
+        if not (_is(state["controller"], type(self).__name__) and _is(state["order"], self.order)):
             raise InvalidParameterError(
                 f"state: saved from a {state['controller']} of order {state['order']}, "
                 f"this is a {type(self).__name__} of order {self.order}"
@@ -156,7 +171,7 @@ class _Controller:
     @property
     def ok(self) -> bool:
         """Whether the last step used its sample."""
-        return self.status == StepStatus.ok
+        return self.status not in _REJECTED
 
 
 class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
@@ -190,7 +205,10 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
     ua, uc, u`` hold that step's values (all at :math:`t_k`); ``xr_state``,
     ``theta_i_state`` and ``theta_c_state`` hold the state carried to the next step.
     ``status`` tells whether the sample was used: a non-finite ``x`` or ``r``
-    returns the last good ``u`` and leaves every state untouched.
+    returns the last good ``u`` and leaves every state untouched;
+    ``StepStatus.control_lost`` (hedging only) means it was used (``u`` limited, state
+    advanced) but the command exceeded ``u_max`` by more than 50 ``u_max``: the plant is
+    past what the limited actuator can hold (``simulate`` raises ``SimulationError``).
     """
 
     def __init__(self, *args, **kwargs):
@@ -255,8 +273,8 @@ class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
                 "(see ReferenceModel.from_transfer_function)",
             )
         n = _params.integer("order", config["order"], _params.BY_NAME["order"].expect, floats=False)
-        if n < 1:  # the shapes below need it; the core would say so too
-            raise InvalidParameterError("order", f"must be an integer >= 1, got {n}")
+        if not 1 <= n <= _core.MAX_ORDER:  # the shapes below need it; the core says so too
+            raise InvalidParameterError("order", f"must be in 1..{_core.MAX_ORDER}, got {n}")
         super().__init__(
             reference.A,
             reference.b,

@@ -58,7 +58,7 @@ class ReferenceModel:
         A = _arrays.matrix("A_r", A)
         b = _arrays.vector("b_r", b)
         c = np.zeros(0) if c is None else _arrays.vector("c_r", c)
-        _core.check_reference_model(A, b, c)
+        _core.check_reference_model(A, b, c)  # also bounds the order (_core.MAX_ORDER)
         self.A, self.b = A, b
         self.c = c if c.size else None
         for arr in (self.A, self.b, self.c):

@@ -24,6 +24,11 @@ class InvalidParameter : public std::invalid_argument {
   std::string reason_;
 };
 
+//! The largest plant order a controller is built for. Construction is O(n^3) (order 200:
+//! 0.2 s, order 1000: about 30 s) and the output-feedback gains are (2n)^2: an order past
+//! this is refused by name rather than left to exhaust memory.
+inline constexpr long max_order = 1000;
+
 namespace check {
 
 //! Tolerances of the matrix checks, relative to max(1, max |m_ij|).
