@@ -261,3 +261,52 @@ def test_simulate_releases_the_gil():
     assert duration > 0.05, "the run is too short to tell"
     # With the GIL held for the whole C++ loop the main thread would stall for ~duration.
     assert max_gap < 0.5 * duration, (max_gap, duration)
+
+
+def _long_run_in_a_thread(ctrl, plant):
+    """Starts a simulate of ctrl in a thread; returns (thread, outcome, an Event set once its
+    C++ loop is running: a progress report with 0 < done < total comes from inside it)."""
+    out, running = {}, threading.Event()
+
+    def report(done, total):
+        if 0 < done < total:
+            running.set()
+
+    def work():
+        try:
+            out["result"] = tmrac.simulate(
+                plant, ctrl, r=1.0, t_final=20000.0, record_every=1000, progress=report
+            )
+        except Exception as exc:  # noqa: BLE001 - the test looks at what was raised
+            out["error"] = exc
+
+    worker = threading.Thread(target=work)
+    worker.start()
+    return worker, out, running
+
+
+@pytest.mark.parametrize("second", ["step", "simulate", "reset"])
+def test_one_controller_used_from_two_threads_is_refused(second, monkeypatch):
+    """Issue #18 item 3: a second changing call on a controller whose simulate is running in
+    another thread is refused with a clear error; the running one finishes and equals the
+    same run done alone (no interleaving)."""
+    monkeypatch.setattr(tmrac.simulation, "_PROGRESS_INTERVAL_S", 0.002)
+    job = dict(JOBS[3], r=1.0)
+    job.pop("band")
+    alone = tmrac.simulate(job["plant"], build(job), r=1.0, t_final=20000.0, record_every=1000)
+    ctrl = build(job)
+    worker, out, running = _long_run_in_a_thread(ctrl, job["plant"])
+    assert running.wait(10.0), "the run never reported from inside its loop"
+    with pytest.raises(RuntimeError, match="in use by another thread"):
+        if second == "step":
+            ctrl.step(np.zeros(ctrl.order), 1.0)
+        elif second == "simulate":
+            tmrac.simulate(job["plant"], ctrl, r=1.0, t_final=0.01)
+        else:
+            ctrl.reset()
+    worker.join()
+    assert "error" not in out
+    np.testing.assert_array_equal(out["result"].u, alone.u)
+    np.testing.assert_array_equal(out["result"].x, alone.x)
+    # Once the run is over the controller is free again.
+    assert np.isfinite(ctrl.step(np.zeros(ctrl.order), 1.0))

@@ -15,6 +15,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <variant>
 #include <vector>
@@ -41,12 +42,14 @@ template <template <int> class C, int... Orders>
 struct Held {
   std::variant<C<kDyn>, C<Orders>...> v;
   bool ready = false;
+  std::atomic<bool> busy{false};  // a changing call (step, simulate, reset, ...) is running
 
   explicit Held(C<kDyn>&& dyn) : v(std::move(dyn)) {
     const Eigen::Index n = std::get<0>(v).order();
     ((n == Orders ? (void)(v = C<Orders>(std::get<0>(v))) : (void)0), ...);
     ready = true;
   }
+  Held(Held&& o) noexcept : v(std::move(o.v)), ready(o.ready) {}
   // pybind11 allocates the object before __init__ and hands that memory to any method called
   // on an instance whose __init__ never ran (cls.__new__(cls)): zeroed, `ready` reads false.
   static void* operator new(std::size_t size) { return std::memset(::operator new(size), 0, size); }
@@ -58,9 +61,22 @@ struct Held {
   [[noreturn]] static void never_initialised() {  // out of the way of the step's path
     throw py::type_error("this controller was never initialised (__init__ not called)");
   }
+  //! Changing calls hold `busy` while they run: a second one on the same controller (from
+  //! another thread, while simulate runs without the GIL) is refused instead of interleaving.
   template <class F>
   decltype(auto) visit(F&& f) {
-    return check(), std::visit(std::forward<F>(f), v);
+    check();
+    if (busy.exchange(true, std::memory_order_acquire)) in_use();
+    struct Release {
+      std::atomic<bool>& b;
+      ~Release() { b.store(false, std::memory_order_release); }
+    } release{busy};
+    return std::visit(std::forward<F>(f), v);
+  }
+  [[noreturn]] static void in_use() {
+    throw std::runtime_error(
+        "controller: in use by another thread (a step or simulate on it has not returned); "
+        "use one controller per thread");
   }
   template <class F>
   decltype(auto) visit(F&& f) const {
