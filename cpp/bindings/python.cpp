@@ -193,14 +193,24 @@ constexpr int kOrder<SFN<N>> = N;
 template <int N>
 constexpr int kOrder<OFN<N>> = N;
 
-//! A step counter another Python thread can read while simulate() runs.
+//! A step counter another Python thread can read while simulate() runs, and a request to stop.
 struct Progress {
   std::atomic<long long> steps{0};
+  std::atomic<bool> cancelled{false};
 };
+
+//! Polled by the loop every 65536 steps (the GIL released): a cancel from the Python layer,
+//! or a pending signal (Ctrl-C; Python handles them on its main thread only) stops the run.
+bool stop_requested(void* data, Eigen::Index) {
+  if (data && static_cast<Progress*>(data)->cancelled.load(std::memory_order_relaxed)) return true;
+  py::gil_scoped_acquire gil;
+  return PyErr_CheckSignals() != 0;  // leaves the handler's exception (KeyboardInterrupt) set
+}
 
 tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs, Progress* progress) {
   tmrac::SimulationOptions o;
   o.progress = progress ? &progress->steps : nullptr;
+  o.stop = &stop_requested, o.stop_data = progress;
   o.record_every = record_every, o.max_abs = max_abs;
   tmrac::detail::check_options(o);
   return o;
@@ -482,17 +492,20 @@ PYBIND11_MODULE(_core, m) {
   static py::handle invalid =
       py::object(py::module_::import("tmrac._errors").attr("InvalidParameterError")).release();
   m.attr("InvalidParameterError") = invalid;
+  auto simulation_error = py::register_exception<tmrac::SimulationError>(m, "SimulationError",
+                                                                         PyExc_RuntimeError);
+  simulation_error.doc() =
+      "A run that cannot go on (a non-finite or diverging signal); says which step.";
+  // After SimulationError's: translators are tried newest first, and Interrupted is one.
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const tmrac::InvalidParameter& e) {
       PyErr_SetObject(invalid.ptr(), invalid(e.parameter(), e.reason()).ptr());
+    } catch (const tmrac::Interrupted&) {  // the signal handler's exception, or a cancel
+      if (!PyErr_Occurred()) PyErr_SetNone(PyExc_KeyboardInterrupt);
     }
   });
-  auto simulation_error = py::register_exception<tmrac::SimulationError>(m, "SimulationError",
-                                                                         PyExc_RuntimeError);
-  simulation_error.doc() =
-      "A run that cannot go on (a non-finite or diverging signal); says which step.";
   m.attr("MAX_ORDER") = tmrac::max_order;
   m.attr("STATE_FEEDBACK_SIGNALS") = signal_names<tmrac::StateFeedbackRecord>();
   m.attr("OUTPUT_FEEDBACK_SIGNALS") = signal_names<tmrac::OutputFeedbackRecord>();
@@ -554,7 +567,10 @@ PYBIND11_MODULE(_core, m) {
   py::class_<Progress>(m, "Progress",
                        "Steps done by a running simulate (read from another thread).")
       .def(py::init<>())
-      .def_property_readonly("steps", [](const Progress& p) { return p.steps.load(); });
+      .def_property_readonly("steps", [](const Progress& p) { return p.steps.load(); })
+      .def(
+          "cancel", [](Progress& p) { p.cancelled.store(true); },
+          "Stop the run at its next check (every 65536 steps): it raises KeyboardInterrupt.");
   py::enum_<tmrac::StepStatus>(m, "StepStatus")
       .value("ok", tmrac::StepStatus::ok)
       .value("invalid_input", tmrac::StepStatus::invalid_input)

@@ -291,6 +291,10 @@ def _run(call, progress, n_steps):
                 break
             except concurrent.futures.TimeoutError:
                 progress(counter.steps, n_steps)
+            except KeyboardInterrupt:  # Ctrl-C here: stop the loop in the worker, then raise
+                counter.cancel()
+                concurrent.futures.wait([job])
+                raise
     progress(n_steps, n_steps)
     return out
 

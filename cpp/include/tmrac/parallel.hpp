@@ -52,6 +52,8 @@ void parallel_for(std::size_t n, unsigned n_threads, F&& fn) {
       std::rethrow_exception(errors[i]);
     } catch (const InvalidParameter& e) {
       throw InvalidParameter(e.parameter(), where + e.reason());
+    } catch (const Interrupted&) {
+      throw;  // stopped on request: no case failed
     } catch (const SimulationError& e) {
       throw SimulationError(e.step(), where + e.reason());
     }

@@ -46,6 +46,16 @@ struct SimulationOptions {
   //! If set, the number of steps done so far, updated every 1024 steps (and at the
   //! end), for another thread to show progress.
   std::atomic<long long>* progress{nullptr};
+  //! If set, called every 65536 steps with stop_data and the step; true stops the run with
+  //! Interrupted after that many whole steps (the controller is left as after the last one).
+  bool (*stop)(void* stop_data, Eigen::Index step){nullptr};
+  void* stop_data{nullptr};
+};
+
+//! A run stopped by SimulationOptions::stop (e.g. Ctrl-C); `step()` steps were done.
+class Interrupted : public SimulationError {
+ public:
+  explicit Interrupted(Eigen::Index step) : SimulationError(step, "interrupted") {}
 };
 
 //! Rows a record needs for a run of `steps` steps.
@@ -135,6 +145,10 @@ struct LoopSupport {
 
   void advance(Eigen::Index k, double r) {
     if (options.progress && (k & 1023) == 0) options.progress->store(k, std::memory_order_relaxed);
+    if (options.stop && (k & 0xFFFF) == 0xFFFF && options.stop(options.stop_data, k + 1)) {
+      ctrl.set_band(band.lower, band.upper);
+      throw Interrupted(k + 1);
+    }
     // two more reference-model steps: only when recorded
     if (edges) advance_edges(lo, hi, ctrl.tube_enabled(), r, ctrl.band());
   }
