@@ -16,13 +16,13 @@ import pytest
 
 import tmrac
 
-# 2e7 steps of an 8th-order loop: about a second uninterrupted (its per-step inputs, which
-# simulate still materialises, take 480 MB).
+# 2e7 steps of a 12th-order loop (dynamic size): several seconds uninterrupted (its per-step
+# inputs, which simulate still materialises, take 480 MB).
 LONG = 2e4
 STOP_WITHIN_S = 0.5
 SETUP = (
     "import numpy as np, tmrac\n"
-    "n = 8\n"
+    "n = 12\n"
     "A_r = -2.0 * np.eye(n) + np.diag(np.ones(n - 1), 1)\n"
     "ref = tmrac.ReferenceModel(A=A_r, b=np.ones(n))\n"
     "plant = tmrac.LinearPlant(A_r + 0.1 * np.eye(n), 0.8 * np.ones(n))\n"
@@ -51,7 +51,7 @@ def _interrupt_after(seconds):
 def test_ctrl_c_stops_a_long_simulate_promptly(with_progress, monkeypatch):
     monkeypatch.setattr(tmrac.simulation, "_PROGRESS_INTERVAL_S", 0.01)
     plant, ctrl = _loop()
-    fired = _interrupt_after(0.3)
+    fired = _interrupt_after(0.5)
     progress = (lambda done, total: None) if with_progress else None
     with pytest.raises(KeyboardInterrupt):
         tmrac.simulate(plant, ctrl, r=1.0, t_final=LONG, record_every=10**6, progress=progress)
@@ -75,10 +75,13 @@ def test_sigint_to_a_process_in_simulate():
     )
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "running"
-    time.sleep(0.4)  # inside the loop by now (its inputs take about 0.2 s to make)
+    time.sleep(0.6)  # inside the loop by now (its inputs take about 0.2 s to make)
     sent = time.perf_counter()
     os.kill(proc.pid, signal.SIGINT)
-    out, _ = proc.communicate(timeout=30)
+    try:
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        proc.kill()  # a run that ignored the signal must not outlive the test
     took = time.perf_counter() - sent
     assert out.strip() == "interrupted"
     assert proc.returncode == 0
