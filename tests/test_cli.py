@@ -8,30 +8,17 @@ diverging run must exit 1.
 
 import os
 import struct
-import subprocess
-import sys
 import textwrap
 
 import numpy as np
 import pytest
+from cli_runner import cli
 
 import tmrac
 from tmrac.examples import EXAMPLE1, example1, example2
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 CONFIGS = os.path.join(HERE, "..", "examples", "configs")
-
-
-def cli(*args, cwd=None):
-    env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run(
-        [sys.executable, "-m", "tmrac.cli", *map(str, args)],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
 
 
 def close(a, b):

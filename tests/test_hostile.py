@@ -5,6 +5,7 @@ import os
 
 import numpy as np
 import pytest
+from cli_runner import cli
 
 import tmrac
 from tmrac.examples import example1, example2
@@ -261,22 +262,6 @@ def test_vectorised_callables_in_simulate_many_and_disturbance():
 # ---- CLI: one line for every failure, 130 on Ctrl-C ------------------------------------------
 
 
-def _cli(*args, cwd=None, **kw):
-    import subprocess
-    import sys
-
-    env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run(
-        [sys.executable, "-m", "tmrac.cli", *map(str, args)],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        **kw,
-    )
-
-
 CONFIG = """
 [plant]
 A = [[1.0]]
@@ -302,7 +287,7 @@ r = {r}
 def test_cli_run_too_large_is_one_line(tmp_path, command, t_final):
     path = tmp_path / "big.toml"
     path.write_text(CONFIG.format(t_final=t_final, r=3.0))
-    proc = _cli(command, path, "--no-plot", "--outdir", tmp_path / "out", "-q")
+    proc = cli(command, path, "--no-plot", "--outdir", tmp_path / "out", "-q")
     assert proc.returncode == 2
     lines = proc.stderr.splitlines()
     assert len(lines) == 1, proc.stderr
@@ -315,7 +300,7 @@ def test_cli_sweep_too_large_is_one_line(tmp_path):
         CONFIG.format(t_final="1e9", r=3.0)
         + '[sweep]\nparameter = "gamma_i"\nvalues = [1.0, 2.0]\n'
     )
-    proc = _cli("run", path, "--no-plot", "--outdir", tmp_path / "out", "-q")
+    proc = cli("run", path, "--no-plot", "--outdir", tmp_path / "out", "-q")
     assert proc.returncode == 2
     assert len(proc.stderr.splitlines()) == 1 and "run.t_final" in proc.stderr, proc.stderr
 
@@ -330,7 +315,7 @@ def test_cli_sweep_too_large_is_one_line(tmp_path):
 def test_cli_numpy_warnings_do_not_leak(tmp_path, r):
     path = tmp_path / "c.toml"
     path.write_text(CONFIG.format(t_final=1.0, r=r))
-    proc = _cli("run", path, "--no-plot", "--outdir", tmp_path / "out", "-q")
+    proc = cli("run", path, "--no-plot", "--outdir", tmp_path / "out", "-q")
     assert proc.returncode == 2
     assert proc.stderr.splitlines() == [
         f"tmrac: error: {path}: run.r: non-finite value at step 0 (line 17)"

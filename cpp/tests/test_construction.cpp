@@ -15,18 +15,6 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-//! parameter() of the InvalidParameter thrown by f, or a marker.
-std::string thrown_parameter(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tmrac::InvalidParameter& e) {
-    return e.parameter();
-  } catch (const std::exception& e) {
-    return std::string("<other exception: ") + e.what() + ">";
-  }
-  return "<no throw>";
-}
-
 template <int N = Eigen::Dynamic>
 std::function<void()> build(const tt::Case& c) {
   return [c] { tmrac::StateFeedbackTMRAC<N>(tmrac::ReferenceModel(c.A_r, c.b_r), c.p); };
@@ -37,11 +25,11 @@ void expect_rejected(const char* parameter, const std::function<void(tt::Case&)>
   for (tt::Case c : {tt::example1(), tt::three_state()}) {
     edit(c);
     INFO("n = " << c.A_r.rows() << ", expected parameter " << parameter);
-    CHECK(thrown_parameter(build(c)) == parameter);
+    CHECK(tt::thrown_parameter(build(c)) == parameter);
     if (c.A_r.rows() == 1) {
-      CHECK(thrown_parameter(build<1>(c)) == parameter);
+      CHECK(tt::thrown_parameter(build<1>(c)) == parameter);
     } else {
-      CHECK(thrown_parameter(build<3>(c)) == parameter);
+      CHECK(tt::thrown_parameter(build<3>(c)) == parameter);
     }
   }
 }
@@ -50,40 +38,40 @@ void expect_rejected(const char* parameter, const std::function<void(tt::Case&)>
 
 TEST_CASE("construction: good configurations do not throw") {
   for (tt::Case c : {tt::example1(), tt::three_state()}) {
-    CHECK(thrown_parameter(build(c)) == "<no throw>");
+    CHECK(tt::thrown_parameter(build(c)) == "<no throw>");
     tt::Case minimal = c;  // empty Q (identity) and gamma_p (zero), classical, s = -1
     minimal.p.Q.resize(0, 0);
     minimal.p.gamma_p.resize(0, 0);
     minimal.p.tube = false;
     minimal.p.sign = -1;
-    CHECK(thrown_parameter(build(minimal)) == "<no throw>");
+    CHECK(tt::thrown_parameter(build(minimal)) == "<no throw>");
     tt::Case zero_gp = c;  // Gamma_p = 0 is PSD
     zero_gp.p.gamma_p.setZero();
     zero_gp.p.band = {0.5, 0.5};  // a degenerate band is still a band
-    CHECK(thrown_parameter(build(zero_gp)) == "<no throw>");
-    CHECK(thrown_parameter([c] { tmrac::LinearPlant<>(c.A, c.b, c.p.dt); }) == "<no throw>");
+    CHECK(tt::thrown_parameter(build(zero_gp)) == "<no throw>");
+    CHECK(tt::thrown_parameter([c] { tmrac::LinearPlant<>(c.A, c.b, c.p.dt); }) == "<no throw>");
   }
   const tt::Case c1 = tt::example1();
   const tt::Case c3 = tt::three_state();
-  CHECK(thrown_parameter(build<1>(c1)) == "<no throw>");
-  CHECK(thrown_parameter(build<3>(c3)) == "<no throw>");
-  CHECK(thrown_parameter([&] { tmrac::LinearPlant<3>(c3.A, c3.b, 1e-3); }) == "<no throw>");
+  CHECK(tt::thrown_parameter(build<1>(c1)) == "<no throw>");
+  CHECK(tt::thrown_parameter(build<3>(c3)) == "<no throw>");
+  CHECK(tt::thrown_parameter([&] { tmrac::LinearPlant<3>(c3.A, c3.b, 1e-3); }) == "<no throw>");
 }
 
 TEST_CASE("construction: non-Hurwitz A_r") {
-  CHECK(thrown_parameter([] {
+  CHECK(tt::thrown_parameter([] {
           tmrac::ReferenceModel(MatrixXd::Constant(1, 1, 0.1), VectorXd::Ones(1));
         }) == "A_r");
-  CHECK(thrown_parameter([] { tmrac::ReferenceModel(MatrixXd::Zero(1, 1), VectorXd::Ones(1)); }) ==
-        "A_r");
+  CHECK(tt::thrown_parameter(
+            [] { tmrac::ReferenceModel(MatrixXd::Zero(1, 1), VectorXd::Ones(1)); }) == "A_r");
   MatrixXd A(3, 3);  // eigenvalues -1 and +-i: marginal
   A << -1, 0, 0, 0, 0, 1, 0, -1, 0;
-  CHECK(thrown_parameter([&] { tmrac::ReferenceModel(A, VectorXd::Ones(3)); }) == "A_r");
+  CHECK(tt::thrown_parameter([&] { tmrac::ReferenceModel(A, VectorXd::Ones(3)); }) == "A_r");
   MatrixXd A_nan = MatrixXd::Constant(1, 1, kNaN);
-  CHECK(thrown_parameter([&] { tmrac::ReferenceModel(A_nan, VectorXd::Ones(1)); }) == "A_r");
+  CHECK(tt::thrown_parameter([&] { tmrac::ReferenceModel(A_nan, VectorXd::Ones(1)); }) == "A_r");
   const MatrixXd I23 = -MatrixXd::Identity(2, 3), I22 = -MatrixXd::Identity(2, 2);
-  CHECK(thrown_parameter([&] { tmrac::ReferenceModel(I23, VectorXd::Ones(2)); }) == "A_r");
-  CHECK(thrown_parameter([&] { tmrac::ReferenceModel(I22, VectorXd::Ones(3)); }) == "b_r");
+  CHECK(tt::thrown_parameter([&] { tmrac::ReferenceModel(I23, VectorXd::Ones(2)); }) == "A_r");
+  CHECK(tt::thrown_parameter([&] { tmrac::ReferenceModel(I22, VectorXd::Ones(3)); }) == "b_r");
 }
 
 TEST_CASE("construction: Q") {
@@ -101,8 +89,8 @@ TEST_CASE("construction: Q") {
   // Not symmetric (its symmetric part is positive definite); n = 1 cannot be.
   tt::Case c = tt::three_state();
   c.p.Q(0, 1) += 0.3;
-  CHECK(thrown_parameter(build(c)) == "Q");
-  CHECK(thrown_parameter(build<3>(c)) == "Q");
+  CHECK(tt::thrown_parameter(build(c)) == "Q");
+  CHECK(tt::thrown_parameter(build<3>(c)) == "Q");
 }
 
 TEST_CASE("construction: gamma_i and gamma_p") {
@@ -139,7 +127,7 @@ TEST_CASE("construction: band, eps, gamma_c, dt, theta0, theta_c0, xr0, sign") {
     expect_rejected("eps", [bad](tt::Case& c) { c.p.eps = bad; });
     expect_rejected("gamma_c", [bad](tt::Case& c) { c.p.gamma_c = bad; });
     expect_rejected("dt", [bad](tt::Case& c) { c.p.dt = bad; });
-    CHECK(thrown_parameter([bad] {
+    CHECK(tt::thrown_parameter([bad] {
             const tt::Case c = tt::example1();
             tmrac::LinearPlant<>(c.A, c.b, bad);
           }) == "dt");
@@ -161,14 +149,15 @@ TEST_CASE("construction: band, eps, gamma_c, dt, theta0, theta_c0, xr0, sign") {
 TEST_CASE("construction: fixed-size instantiation given a wrong order") {
   const tt::Case c1 = tt::example1();
   const tt::Case c3 = tt::three_state();
-  for (const std::string& p : {thrown_parameter(build<3>(c1)), thrown_parameter(build<1>(c3)),
-                               thrown_parameter(build<2>(c3))}) {
+  for (const std::string& p :
+       {tt::thrown_parameter(build<3>(c1)), tt::thrown_parameter(build<1>(c3)),
+        tt::thrown_parameter(build<2>(c3))}) {
     // The reference model's order is what is wrong.
     CHECK(p == "A_r");
   }
-  CHECK(thrown_parameter([&] { tmrac::LinearPlant<1>(c3.A, c3.b, 1e-3); }) == "A");
-  CHECK(thrown_parameter([&] { tmrac::LinearPlant<3>(c1.A, c1.b, 1e-3); }) == "A");
-  CHECK(thrown_parameter([&] { tmrac::LinearPlant<3>(c3.A, c1.b, 1e-3); }) == "b");
-  CHECK(thrown_parameter([&] { tmrac::LinearPlant<3>(c3.A, c3.b, 1e-3, VectorXd::Ones(2)); }) ==
+  CHECK(tt::thrown_parameter([&] { tmrac::LinearPlant<1>(c3.A, c3.b, 1e-3); }) == "A");
+  CHECK(tt::thrown_parameter([&] { tmrac::LinearPlant<3>(c1.A, c1.b, 1e-3); }) == "A");
+  CHECK(tt::thrown_parameter([&] { tmrac::LinearPlant<3>(c3.A, c1.b, 1e-3); }) == "b");
+  CHECK(tt::thrown_parameter([&] { tmrac::LinearPlant<3>(c3.A, c3.b, 1e-3, VectorXd::Ones(2)); }) ==
         "x0");
 }

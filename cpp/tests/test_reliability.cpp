@@ -14,17 +14,6 @@ using Eigen::VectorXd;
 
 namespace {
 
-std::string thrown(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tmrac::InvalidParameter& e) {
-    return e.parameter();
-  } catch (const std::exception& e) {
-    return std::string("<other exception: ") + e.what() + ">";
-  }
-  return "<no throw>";
-}
-
 //! Steps Example 1 (u_max = 2, r = 3: the plant cannot be held) for `steps`;
 //! returns the first step reporting control_lost (-1: none) and max |x_r|.
 template <int N>
@@ -63,7 +52,7 @@ TEST_CASE("set_state refuses theta_I outside the projection set, changing nothin
   const tmrac::ControllerState before = ctrl.state();
   tmrac::ControllerState bad = before;
   bad.theta_i = VectorXd::Constant(2, 3.0);
-  CHECK(thrown([&] { ctrl.set_state(bad); }) == "state.theta_i");
+  CHECK(tt::thrown_parameter([&] { ctrl.set_state(bad); }) == "state.theta_i");
   CHECK(ctrl.state().theta_i == before.theta_i);
   CHECK(ctrl.state().xr == before.xr);
   ctrl.set_state(before);  // inside: accepted
@@ -75,12 +64,16 @@ TEST_CASE("zoh refuses what it cannot compute to its accuracy") {
   const MatrixXd A = MatrixXd::Constant(1, 1, -1.0);
   const VectorXd b = VectorXd::Ones(1);
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  CHECK(thrown([&] { tmrac::zoh(MatrixXd::Constant(1, 1, nan), b, 1e-3, Phi, Gamma); }) == "A");
-  CHECK(thrown([&] { tmrac::zoh(A, VectorXd::Constant(1, nan), 1e-3, Phi, Gamma); }) == "b");
-  CHECK(thrown([&] { tmrac::zoh(A, b, 0.0, Phi, Gamma); }) == "dt");
-  CHECK(thrown([&] { tmrac::zoh(A, b, 2.0 * tmrac::zoh_max_norm_step, Phi, Gamma); }) == "dt");
-  CHECK(thrown([&] { tmrac::zoh(A, b, 1e300, Phi, Gamma); }) == "dt");
-  CHECK(thrown([&] { tmrac::zoh(-A, b, 1000.0, Phi, Gamma); }) == "A");  // e^1000 overflows
+  CHECK(tt::thrown_parameter(
+            [&] { tmrac::zoh(MatrixXd::Constant(1, 1, nan), b, 1e-3, Phi, Gamma); }) == "A");
+  CHECK(tt::thrown_parameter(
+            [&] { tmrac::zoh(A, VectorXd::Constant(1, nan), 1e-3, Phi, Gamma); }) == "b");
+  CHECK(tt::thrown_parameter([&] { tmrac::zoh(A, b, 0.0, Phi, Gamma); }) == "dt");
+  CHECK(tt::thrown_parameter(
+            [&] { tmrac::zoh(A, b, 2.0 * tmrac::zoh_max_norm_step, Phi, Gamma); }) == "dt");
+  CHECK(tt::thrown_parameter([&] { tmrac::zoh(A, b, 1e300, Phi, Gamma); }) == "dt");
+  CHECK(tt::thrown_parameter([&] { tmrac::zoh(-A, b, 1000.0, Phi, Gamma); }) ==
+        "A");  // e^1000 overflows
   tmrac::zoh(A, b, tmrac::zoh_max_norm_step, Phi, Gamma);  // at the bound: accurate
   CHECK(std::abs(Gamma(0) - 1.0) < 1e-10);
 }
@@ -88,8 +81,9 @@ TEST_CASE("zoh refuses what it cannot compute to its accuracy") {
 TEST_CASE("huge SPD gains: a clear error, not a NaN eigenvalue") {
   tt::Case c = tt::example1();
   c.p.gamma_i = 1e308 * MatrixXd::Identity(2, 2);
-  CHECK(thrown([&] { tmrac::StateFeedbackTMRAC<>(tmrac::ReferenceModel(c.A_r, c.b_r), c.p); }) ==
-        "gamma_i");
+  CHECK(tt::thrown_parameter([&] {
+          tmrac::StateFeedbackTMRAC<>(tmrac::ReferenceModel(c.A_r, c.b_r), c.p);
+        }) == "gamma_i");
 }
 
 TEST_CASE_TEMPLATE("hedging on a plant past its reach: control_lost, x_r bounded", T,

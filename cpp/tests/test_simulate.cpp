@@ -41,17 +41,6 @@ struct Storage {
   }
 };
 
-std::string thrown_parameter(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tmrac::InvalidParameter& e) {
-    return e.parameter();
-  } catch (const std::exception& e) {
-    return std::string("<other exception: ") + e.what() + ">";
-  }
-  return "<no throw>";
-}
-
 VectorXd reference_signal(Eigen::Index steps, double h, double amplitude) {
   VectorXd r(steps);
   for (Eigen::Index k = 0; k < steps; ++k) r(k) = tt::reference(k * h, amplitude);
@@ -190,7 +179,7 @@ TEST_CASE("simulate: InvalidParameter for mismatched records and inputs") {
   const VectorXd r = VectorXd::Ones(steps), none;
   auto run = [&](Storage& s, const VectorXd& lo, const VectorXd& hi, const VectorXd& d,
                  const VectorXd& rr) {
-    return thrown_parameter([&] {
+    return tt::thrown_parameter([&] {
       auto rec = s.record();
       tmrac::simulate(plant, ctrl, rr, lo, hi, d, rec);
     });
@@ -205,7 +194,7 @@ TEST_CASE("simulate: InvalidParameter for mismatched records and inputs") {
     Eigen::Map<RowMatrix> sl(short_lo.data(), steps - 1, n);
     const VectorXd band = VectorXd::Ones(steps), short_band = VectorXd::Ones(steps - 1);
     auto edges = [&](const VectorXd& b, Eigen::Map<RowMatrix>& lo_out, Eigen::Index every) {
-      return thrown_parameter([&] { tmrac::tube_edges(ctrl, r, b, band, lo_out, h, every); });
+      return tt::thrown_parameter([&] { tmrac::tube_edges(ctrl, r, b, band, lo_out, h, every); });
     };
     CHECK(edges(band, l, 1) == "<no throw>");
     CHECK(edges(short_band, l, 1) == "tube lower");
@@ -255,14 +244,14 @@ TEST_CASE("simulate: InvalidParameter for mismatched records and inputs") {
   r_nan(7) = std::numeric_limits<double>::quiet_NaN();
   CHECK(run(s, none, none, none, r_nan) == "r");
   tmrac::LinearPlant<> wrong_plant(tt::example1().A, tt::example1().b, c.p.dt);
-  CHECK(thrown_parameter([&] {
+  CHECK(tt::thrown_parameter([&] {
           auto rec = s.record();
           tmrac::simulate(wrong_plant, ctrl, r, none, none, none, rec);
         }) == "plant");
   tt::Case cl = c;
   cl.p.tube = false;
   tmrac::StateFeedbackTMRAC<> classical(tmrac::ReferenceModel(cl.A_r, cl.b_r), cl.p);
-  CHECK(thrown_parameter([&] {
+  CHECK(tt::thrown_parameter([&] {
           auto rec = s.record();
           tmrac::simulate(plant, classical, r, -ones, ones, none, rec);
         }) == "tube");

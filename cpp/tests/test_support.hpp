@@ -5,11 +5,25 @@
 
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <random>
+#include <string>
 
 #include "tmrac/tmrac.hpp"
 
 namespace tt {
+
+//! parameter() of the InvalidParameter thrown by f, or a marker naming what happened instead.
+inline std::string thrown_parameter(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const tmrac::InvalidParameter& e) {
+    return e.parameter();
+  } catch (const std::exception& e) {
+    return std::string("<other exception: ") + e.what() + ">";
+  }
+  return "<no throw>";
+}
 
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
