@@ -213,11 +213,29 @@ bool stop_requested(void* data, Eigen::Index) {
   return PyErr_CheckSignals() != 0;  // leaves the handler's exception (KeyboardInterrupt) set
 }
 
-tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs, Progress* progress) {
+//! A windowed run's refill (the GIL released): Python's refill(first, count) rewrites the input
+//! windows in place; an exception it raises stops the run (Interrupted) and is raised.
+bool refill_inputs(void* refill, Eigen::Index first, Eigen::Index count) {
+  py::gil_scoped_acquire gil;
+  try {
+    py::handle(static_cast<PyObject*>(refill))(first, count);
+    return true;
+  } catch (py::error_already_set& e) {
+    e.restore();
+    return false;
+  }
+}
+
+//! refill: None, or called as refill_inputs says for windows of `window` steps of a run of
+//! `steps` (the caller keeps it alive for the run).
+tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs, Progress* progress,
+                                 Eigen::Index steps = -1, py::handle refill = py::none(),
+                                 Eigen::Index window = 0) {
   tmrac::SimulationOptions o;
   o.progress = progress ? &progress->steps : nullptr;
   o.stop = &stop_requested, o.stop_data = progress;
-  o.record_every = record_every, o.max_abs = max_abs;
+  o.record_every = record_every, o.max_abs = max_abs, o.steps = steps;
+  if (!refill.is_none()) o.refill = &refill_inputs, o.refill_data = refill.ptr(), o.window = window;
   tmrac::detail::check_options(o);
   return o;
 }
@@ -229,7 +247,7 @@ struct Run {
   bool allow_nonminimum_phase;
   tmrac::SimulationOptions opt;
   const tmrac::StateSpace* modelled;
-  const VectorXd* u_pref = nullptr;  // per-step preferred u_c (SPEC §10), or none
+  const CRefV* u_pref = nullptr;  // per-step preferred u_c (SPEC §10), or none
 };
 
 //! Runs simulate() on the held controller, with the plant at the same fixed order
@@ -239,7 +257,7 @@ void run_held(H& held, const Run& p, const CRefV& r, const CRefV& lo, const CRef
               const CRefV& d, RecordOf<H>& rec) {
   held.visit([&](auto& ctrl) {
     static const VectorXd none;
-    const VectorXd& u_pref = p.u_pref ? *p.u_pref : none;
+    const CRefV& u_pref = p.u_pref ? *p.u_pref : CRefV(none);
     auto go = [&](auto& plant) {
       if constexpr (kSF<H>) tmrac::simulate(plant, ctrl, r, lo, hi, d, rec, p.opt, u_pref);
       else
@@ -591,9 +609,9 @@ py::dict simulate_mimo(HMS& held, const MatrixXd& A, const MatrixXd& B, const Ve
                        Eigen::Index steps, const CRefRM& r, const CRefRM& lo, const CRefRM& hi,
                        const CRefRM& d, Eigen::Index every, double max_abs,
                        const std::vector<std::string>& signals, Progress* progress,
-                       const tmrac::RowMatrix& u_pref, const MatrixXd& W,
-                       const tmrac::BasisSpec& basis, int substeps) {
-  const auto opt = options(every, max_abs, progress);
+                       const CRefRM& u_pref, const MatrixXd& W, const tmrac::BasisSpec& basis,
+                       int substeps, py::handle refill, Eigen::Index window) {
+  const auto opt = options(every, max_abs, progress, steps, refill, window);
   const py::ssize_t rows = tmrac::recorded_rows(steps, opt);
   const Eigen::Index n = held.order(), m = inputs(held), p = basis_size(held);
   MimoPointers ptr{};
@@ -912,41 +930,41 @@ PYBIND11_MODULE(_core, m) {
       "simulate_state_feedback",
       [](HSF& ctrl, const MatrixXd& A, const VectorXd& b, const VectorXd& x0, const CRefV& r,
          const CRefV& lower, const CRefV& upper, const CRefV& d, Eigen::Index every, double max_abs,
-         const std::vector<std::string>& signals, Progress* progress, const VectorXd& u_pref,
-         Eigen::Index steps) {
+         const std::vector<std::string>& signals, Progress* progress, const CRefV& u_pref,
+         Eigen::Index steps, py::handle refill, Eigen::Index window) {
         static const VectorXd none;
-        Run p{A, b, none, x0, false, options(every, max_abs, progress), nullptr, &u_pref};
-        p.opt.steps = steps;
+        Run p{A,       b,      none,
+              x0,      false,  options(every, max_abs, progress, steps, refill, window),
+              nullptr, &u_pref};
         return simulate_one(ctrl, p, r, lower, upper, d, signals);
       },
       py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"),
       py::arg("upper"), py::arg("d"), py::arg("record_every"), py::arg("max_abs"),
       py::arg("signals"), py::arg("progress") = nullptr, py::arg("u_pref") = VectorXd(),
-      py::arg("steps") = -1);
+      py::arg("steps") = -1, py::arg("refill") = py::none(), py::arg("window") = 0);
   m.def(
       "simulate_output_feedback",
       [](HOF& ctrl, const MatrixXd& A, const VectorXd& b, const VectorXd& c, const VectorXd& x0,
          const CRefV& r, const CRefV& lower, const CRefV& upper, const CRefV& d, bool allow_nmp,
          Eigen::Index every, double max_abs, const std::vector<std::string>& signals,
          const MatrixXd& A_m, const VectorXd& b_m, const VectorXd& c_m, Progress* progress,
-         const VectorXd& u_pref, Eigen::Index steps) {
+         const CRefV& u_pref, Eigen::Index steps, py::handle refill, Eigen::Index window) {
         const tmrac::StateSpace modelled{A_m, b_m, c_m};
         Run p{A,
               b,
               c,
               x0,
               allow_nmp,
-              options(every, max_abs, progress),
+              options(every, max_abs, progress, steps, refill, window),
               A_m.size() ? &modelled : nullptr,
               &u_pref};
-        p.opt.steps = steps;
         return simulate_one(ctrl, p, r, lower, upper, d, signals);
       },
       py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"),
       py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
       py::arg("record_every"), py::arg("max_abs"), py::arg("signals"), py::arg("A_m"),
       py::arg("b_m"), py::arg("c_m"), py::arg("progress") = nullptr, py::arg("u_pref") = VectorXd(),
-      py::arg("steps") = -1);
+      py::arg("steps") = -1, py::arg("refill") = py::none(), py::arg("window") = 0);
   auto def_many = [&m](const char* name, auto fn) {
     m.def(name, fn, py::arg("ctrls"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"),
           py::arg("r"), py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("signals"),
@@ -1091,7 +1109,8 @@ PYBIND11_MODULE(_core, m) {
         py::arg("steps"), py::arg("r"), py::arg("lower"), py::arg("upper"), py::arg("d"),
         py::arg("record_every"), py::arg("max_abs"), py::arg("signals"),
         py::arg("progress") = nullptr, py::arg("u_pref") = tmrac::RowMatrix(),
-        py::arg("W") = MatrixXd(), py::arg("basis") = tmrac::BasisSpec(), py::arg("substeps") = 10);
+        py::arg("W") = MatrixXd(), py::arg("basis") = tmrac::BasisSpec(), py::arg("substeps") = 10,
+        py::arg("refill") = py::none(), py::arg("window") = 0);
   m.def("simulate_many_mimo", &simulate_many_mimo, py::arg("ctrls"), py::arg("A"), py::arg("B"),
         py::arg("x0"), py::arg("steps"), py::arg("r"), py::arg("lower"), py::arg("upper"),
         py::arg("d"), py::arg("signals"), py::arg("n_threads"), py::arg("max_abs"),

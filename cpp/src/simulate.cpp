@@ -13,6 +13,16 @@ void check_options(const SimulationOptions& o) {
     throw InvalidParameter("max_abs",
                            "must be > 0 (inf for no limit), got " + check::num(o.max_abs));
   }
+  if (o.refill && (o.window < 1 || o.steps < 0)) {
+    throw InvalidParameter("window", "refilled inputs need window >= 1 and the steps given, got " +
+                                         std::to_string(o.window) + " and " +
+                                         std::to_string(o.steps));
+  }
+}
+
+void InputWindow::fill(Eigen::Index k) {
+  if (!o_.refill(o_.refill_data, k, std::min(o_.window, steps_ - k))) throw Interrupted(k);
+  first_ = k;
 }
 
 void throw_diverged(Eigen::Index k, StepStatus status, const SimulationOptions& o) {

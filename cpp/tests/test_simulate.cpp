@@ -5,6 +5,8 @@
 #include <functional>
 #include <limits>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "test_support.hpp"
 
@@ -286,4 +288,91 @@ TEST_CASE("simulate: SimulationError when the loop stops producing finite values
   }
   CHECK(thrown);
   CHECK_THROWS_AS(tmrac::simulate(plant, ctrl, r, none, none, none, rec), tmrac::SimulationError);
+}
+
+namespace {
+
+//! Inputs given window by window: each refill copies the whole run's arrays' slice.
+struct Windowed {
+  const VectorXd &r, &lower, &upper, &d;
+  VectorXd wr, wlo, whi, wd;
+  std::vector<std::pair<Eigen::Index, Eigen::Index>> calls;
+  Eigen::Index refuse_at = -1;
+
+  static bool refill(void* self, Eigen::Index first, Eigen::Index count) {
+    auto& w = *static_cast<Windowed*>(self);
+    w.calls.emplace_back(first, count);
+    if (first == w.refuse_at) return false;
+    w.wr.head(count) = w.r.segment(first, count);
+    w.wlo.head(count) = w.lower.segment(first, count);
+    w.whi.head(count) = w.upper.segment(first, count);
+    w.wd.head(count) = w.d.segment(first, count);
+    return true;
+  }
+};
+
+}  // namespace
+
+TEST_CASE("simulate: inputs refilled window by window give the whole run's rows bit for bit") {
+  const tt::Case c = tt::three_state();
+  const Eigen::Index steps = 2500, n = 3, window = 700;
+  const VectorXd r = reference_signal(steps, c.p.dt, 1.0);
+  VectorXd lower(steps), upper(steps), d(steps);
+  for (Eigen::Index k = 0; k < steps; ++k) {
+    const double t = k * c.p.dt;
+    lower(k) = -1.0 + 0.5 * std::sin(2.0 * t);
+    upper(k) = lower(k) + 1.0 + 0.5 * std::cos(3.0 * t);
+    d(k) = 0.2 * std::sin(5.0 * t);
+  }
+  tmrac::StateFeedbackTMRAC<> ctrl(tmrac::ReferenceModel(c.A_r, c.b_r), c.p);
+  tmrac::LinearPlant<> plant(c.A, c.b, c.p.dt, VectorXd::Constant(n, 0.1));
+  Storage whole(steps, n), parts(steps, n);
+  auto rec_whole = whole.record(), rec_parts = parts.record();
+  tmrac::simulate(plant, ctrl, r, lower, upper, d, rec_whole);
+
+  Windowed w{r,
+             lower,
+             upper,
+             d,
+             VectorXd::Zero(window),
+             VectorXd::Zero(window),
+             VectorXd::Zero(window),
+             VectorXd::Zero(window),
+             {}};
+  tmrac::SimulationOptions o;
+  o.steps = steps, o.window = window, o.refill = &Windowed::refill, o.refill_data = &w;
+  tmrac::simulate(plant, ctrl, w.wr, w.wlo, w.whi, w.wd, rec_parts, o);
+  using Calls = std::vector<std::pair<Eigen::Index, Eigen::Index>>;
+  CHECK(w.calls == Calls{{0, 700}, {700, 700}, {1400, 700}, {2100, 400}});
+  CHECK(tt::bitwise_equal(parts.x, whole.x));
+  CHECK(tt::bitwise_equal(parts.lo, whole.lo));
+  CHECK(tt::bitwise_equal(parts.hi, whole.hi));
+  CHECK(tt::bitwise_equal(parts.theta, whole.theta));
+  CHECK(tt::bitwise_equal(parts.u, whole.u));
+  CHECK(tt::bitwise_equal(parts.uc, whole.uc));
+
+  // A refill that refuses stops the run there; the controller's band is restored.
+  w.calls.clear();
+  w.refuse_at = 1400;
+  bool stopped = false;
+  try {
+    tmrac::simulate(plant, ctrl, w.wr, w.wlo, w.whi, w.wd, rec_parts, o);
+  } catch (const tmrac::Interrupted& e) {
+    stopped = true;
+    CHECK(e.step() == 1400);
+  }
+  CHECK(stopped);
+  CHECK(ctrl.band().lower == c.p.band.lower);
+  CHECK(ctrl.band().upper == c.p.band.upper);
+
+  // A refilled window is checked as a whole run's inputs are.
+  w.refuse_at = -1;
+  lower(1500) = upper(1500) + 1.0;  // w's source
+  CHECK_THROWS_AS(tmrac::simulate(plant, ctrl, w.wr, w.wlo, w.whi, w.wd, rec_parts, o),
+                  tmrac::InvalidParameter);
+  // The window's sizes are the inputs' sizes.
+  tmrac::SimulationOptions bad = o;
+  bad.window = 0;
+  CHECK_THROWS_AS(tmrac::simulate(plant, ctrl, w.wr, w.wlo, w.whi, w.wd, rec_parts, bad),
+                  tmrac::InvalidParameter);
 }

@@ -91,9 +91,9 @@ class Grid:
         return self._t
 
 
-def signal(name, value, t):
+def signal(name, value, t, first=0):
     """A per-step signal on the grid t (an array, or a :class:`Grid`): a number, an array of
-    len(t), or a callable of t."""
+    len(t), or a callable of t. ``first``: the step of t[0], for messages."""
     n = t.n if isinstance(t, Grid) else t.shape[0]
     if callable(value):
         grid = t.t if isinstance(t, Grid) else t
@@ -120,7 +120,7 @@ def signal(name, value, t):
             raise InvalidParameterError(f"{name}: expected a number, a 1-D array or a callable")
     if not np.all(np.isfinite(out)):
         bad = int(np.flatnonzero(~np.isfinite(out))[0])
-        raise InvalidParameterError(f"{name}: non-finite value at step {bad}")
+        raise InvalidParameterError(f"{name}: non-finite value at step {first + bad}")
     return out
 
 

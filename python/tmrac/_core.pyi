@@ -9,7 +9,7 @@ The constructors take their parameters as the C++ structs ``StateFeedbackParamet
 tmrac._errors' class, raised with the C++ exception's ``parameter`` and ``reason``.
 """
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import ClassVar, SupportsFloat, SupportsIndex, SupportsInt
 
 import numpy
@@ -390,6 +390,8 @@ def simulate_state_feedback(
     progress: Progress | None = ...,
     u_pref: _ArrayLike = ...,
     steps: _Int = ...,
+    refill: Callable[[int, int], object] | None = ...,
+    window: _Int = ...,
 ) -> dict[str, _Array]: ...
 def _empty(shape: Sequence[int]) -> _Array: ...
 def reference_edges(
@@ -420,6 +422,8 @@ def simulate_output_feedback(
     progress: Progress | None = ...,
     u_pref: _ArrayLike = ...,
     steps: _Int = ...,
+    refill: Callable[[int, int], object] | None = ...,
+    window: _Int = ...,
 ) -> dict[str, _Array]:
     """A_m, b_m, c_m: the modelled plant (empty A_m: the simulated plant is the modelled one)."""
 
@@ -615,6 +619,8 @@ def simulate_mimo(
     W: _ArrayLike = ...,
     basis: BasisSpec = ...,
     substeps: _Int = ...,
+    refill: Callable[[int, int], object] | None = ...,
+    window: _Int = ...,
 ) -> dict[str, _Array]: ...
 def simulate_many_mimo(
     ctrls: Sequence[MimoStateFeedbackTMRAC],

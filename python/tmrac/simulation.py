@@ -417,21 +417,29 @@ def run_memory(
     of = isinstance(ctrl, OutputFeedbackTMRAC)
     names = (_OF_SIGNALS if of else _SF_SIGNALS) if signals is None else list(signals)
     band = tuple(tube) if isinstance(tube, (tuple, list)) else ()
-    sampled = [v for v in (r, d, *band) if callable(v)]
-    # A constant is one number, whatever the horizon; a callable also needs the time grid.
-    inputs = sum(_arrays.constant(v) is None for v in (r, d, *band)) + bool(sampled)
+    sampled = any(callable(v) for v in (r, d, *band))
+    windowed = sampled and n_steps > WINDOW
+    # A constant is one number, whatever the horizon; a callable also needs the time grid,
+    # unless the run takes its inputs window by window (then it costs a window).
+    arrays = [v for v in (r, d, *band) if _arrays.constant(v) is None]
+    inputs = sum(not (windowed and callable(v)) for v in arrays) + (sampled and not windowed)
     inputs += extra_inputs
     order = np.shape(getattr(plant, "A", np.zeros((ctrl.order, ctrl.order))))[0]
     _require_memory(n_steps, rows, _widths(ctrl, order, names) + 4, inputs)
     return n_steps
 
 
-def _input(name, value, grid):
-    """A per-step input for the loop: one number (a constant: no per-step storage) or one
-    per step (``_sampled``)."""
+def _input(name, value, grid, windows=None):
+    """A per-step input for the loop: one number (a constant: no per-step storage), one per
+    step (``_sampled``), or with ``windows`` one window of them."""
     v = _arrays.constant(value)
     if v is None:
-        return _sampled(name, value, grid)
+        if windows is None:
+            return _sampled(name, value, grid)
+        if callable(value):
+            return windows.add(lambda first, count, t: _sampled(name, value, t, first))
+        full = _sampled(name, value, grid)
+        return windows.add(lambda first, count, t: full[first : first + count])
     if not np.isfinite(v):
         raise InvalidParameterError(f"{name}: non-finite value at step 0")
     return np.array([v])
@@ -443,7 +451,54 @@ def _recorded(a, rows, every):
     return np.broadcast_to(a, (rows,) + a.shape[1:]) if a.shape[0] == 1 else a[::every]
 
 
-def _sampled(name, value, grid):
+#: Steps for which a long run's callable inputs are evaluated at a time: with a callable
+#: among its inputs, a run of more steps takes each per-step input window by window (the C++
+#: loop asks for the next one), so an input costs this many values, not one per step.
+WINDOW = 1 << 16
+
+
+class _Windows:
+    """The per-step inputs of a long run, made window by window as the loop reaches them
+    (called as ``refill(first, count)`` by the C++ loop); keeps the rows the result records."""
+
+    def __init__(self, n_steps, every, dt):
+        self.every, self.dt = every, dt
+        self.rows = -(-n_steps // every)
+        self._sources = []
+
+    def add(self, make, width=()):
+        """A window for one input: ``make(first, count, t)`` gives its values on steps
+        first .. first + count - 1 (times t)."""
+        buf = np.zeros((WINDOW, *width))
+        self._sources.append((make, buf, np.empty((self.rows, *width))))
+        return buf
+
+    def recorded(self, a, rows, every):
+        """The recorded rows of a loop input (a window, or as :func:`_recorded`)."""
+        for _, buf, rec in self._sources:
+            if buf is a:
+                return rec
+        return _recorded(a, rows, every)
+
+    def __call__(self, first, count):
+        t = (first + np.arange(count)) * self.dt  # bit for bit the run's grid
+        k0 = -(-first // self.every) * self.every  # the window's first recorded step
+        for make, buf, rec in self._sources:
+            values = make(first, count, t)
+            buf[:count] = values
+            rec[k0 // self.every : -(-(first + count) // self.every)] = values[
+                k0 - first :: self.every
+            ]
+
+
+def _windowed(n_steps, every, dt, *inputs):
+    """A :class:`_Windows` if the run is longer than a window and has a callable input."""
+    if n_steps > WINDOW and any(callable(v) for v in inputs):
+        return _Windows(n_steps, every, dt)
+    return None
+
+
+def _sampled(name, value, grid, first=0):
     """``_arrays.signal`` of value on the grid; a callable that takes the whole grid (and
     agrees with its per-sample calls at a few points) is called once, not once per step."""
     if callable(value):
@@ -451,7 +506,7 @@ def _sampled(name, value, grid):
         whole = _on_grid(value, t)
         if whole is not None:
             value = whole
-    return _arrays.signal(name, value, grid)
+    return _arrays.signal(name, value, grid, first)
 
 
 #: Per-sample checks of a callable evaluated on the whole grid: these fractions of it.
@@ -529,6 +584,10 @@ def simulate(
         whole grid (an array); if it returns an array of that shape that agrees with its
         per-sample calls at five points (to 1e-12 relative: numpy's array and scalar paths
         may differ in the last bits), that array is used, else it is called once per step.
+        In a run of more than ``tmrac.simulation.WINDOW`` (65536) steps with a callable
+        input, every per-step input is made one window of that many steps at a time, as
+        the loop reaches it (the same values, bit for bit): a callable then costs a window
+        of memory, whatever the horizon.
     t_final : float
         Horizon [s].
     d : float, array_like (N,), or callable
@@ -564,8 +623,9 @@ def simulate(
     InvalidParameterError
         For a bad argument (named in the message); also, before anything is allocated, for
         a run whose records (rows x recorded columns) and per-step inputs (``r``, ``d``, the
-        band: one number per step each, constants too, until the binding streams them) need
-        more than ``tmrac.simulation.memory_limit()`` bytes (the message names ``t_final``).
+        band given as arrays: one number per step each; constants and windowed callables
+        cost none) need more than ``tmrac.simulation.memory_limit()`` bytes (the message
+        names ``t_final``).
     SimulationError
         If the loop stops producing finite values or leaves ``max_abs``; the message gives
         the step.
@@ -618,9 +678,12 @@ def simulate(
     every = int(record_every)
     rows = -(-n_steps // every)
     grid = _arrays.Grid(n_steps, ctrl.dt)  # the time grid is made only for a callable
-    r_arr = _input("r", r, grid)
+    band_in = tuple(tube) if isinstance(tube, (tuple, list)) else ()
+    windows = _windowed(n_steps, every, ctrl.dt, r, d, u_pref, *band_in)
+    r_arr = _input("r", r, grid, windows)
     empty = np.zeros(0)
-    pref_arr = empty if u_pref is None else _input("u_pref", u_pref, grid)
+    pref_arr = empty if u_pref is None else _input("u_pref", u_pref, grid, windows)
+    recorded_input = _recorded if windows is None else windows.recorded
     lock = threading.RLock()  # the run's pending values share one lock
 
     def once(fn):
@@ -630,8 +693,8 @@ def simulate(
     if _arrays.constant(d) == 0.0:
         d_arr, d_rec = empty, once(lambda: _filled(rows, 0.0))
     else:
-        d_arr = _input("d", d, grid)
-        d_rec = _recorded(d_arr, rows, every)
+        d_arr = _input("d", d, grid, windows)
+        d_rec = recorded_input(d_arr, rows, every)
     if tube is not None:
         if not ctrl.tube_enabled:
             raise InvalidParameterError("tube: a band was given for a classical controller")
@@ -639,13 +702,13 @@ def simulate(
             lo, hi = tube
         except (TypeError, ValueError) as exc:
             raise InvalidParameterError("tube: expected (lower, upper)") from exc
-        lo, hi = _input("tube lower", lo, grid), _input("tube upper", hi, grid)
-        if np.any(lo > hi):
+        lo, hi = _input("tube lower", lo, grid, windows), _input("tube upper", hi, grid, windows)
+        if windows is None and np.any(lo > hi):  # windows: the loop checks each
             k = int(np.flatnonzero(np.broadcast_to(lo > hi, (max(lo.size, hi.size),)))[0])
             raise InvalidParameterError(f"tube: lower > upper at step {k}")
         band = (lo, hi)
         edge = (lambda: lo, lambda: hi)
-        uc_rec = (_recorded(lo, rows, every), _recorded(hi, rows, every))
+        uc_rec = (recorded_input(lo, rows, every), recorded_input(hi, rows, every))
     else:
         band = (empty, empty)
         lo_v, hi_v = ctrl.tube if ctrl.tube_enabled else (0.0, 0.0)
@@ -653,7 +716,7 @@ def simulate(
         uc_rec = (once(lambda: _filled(rows, lo_v)), once(lambda: _filled(rows, hi_v)))
     common = dict(
         t=once(lambda: np.arange(0, n_steps, every) * ctrl.dt),
-        r=_recorded(r_arr, rows, every),
+        r=recorded_input(r_arr, rows, every),
         d=d_rec,
         uc_lower=uc_rec[0],
         uc_upper=uc_rec[1],
@@ -691,6 +754,8 @@ def simulate(
                 p,
                 pref_arr,
                 n_steps,
+                windows,
+                WINDOW,
             ),
             progress,
             n_steps,
@@ -698,7 +763,8 @@ def simulate(
         return OutputFeedbackResult._of_run(common, {k: out.get(k) for k in _OF_SIGNALS})
     if allow_nonminimum_phase:
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
-    wanted, recorded = _sf_recorded(signals)
+    # Windowed inputs are gone once the loop has run: it records the tube edges itself.
+    wanted, recorded = _sf_recorded(signals, derive_edges=windows is None)
     out = _run(
         lambda p: _core.simulate_state_feedback(
             ctrl,
@@ -714,6 +780,8 @@ def simulate(
             p,
             pref_arr,
             n_steps,
+            windows,
+            WINDOW,
         ),
         progress,
         n_steps,
@@ -725,23 +793,27 @@ def simulate(
         )
     if "omega" in wanted:
         values["omega"] = once(lambda: _regressor(out["x"], common["r"]))
-    edges = once(lambda: _core.reference_edges(ctrl, r_arr, edge[0](), edge[1](), every, n_steps))
-    for j, k in enumerate(("xr_lower", "xr_upper")):
-        values[k] = once(lambda j=j: edges()[j]) if k in wanted else None
+    if windows is None:
+        edges = once(
+            lambda: _core.reference_edges(ctrl, r_arr, edge[0](), edge[1](), every, n_steps)
+        )
+        for j, k in enumerate(("xr_lower", "xr_upper")):
+            values[k] = once(lambda j=j: edges()[j]) if k in wanted else None
     return SimulationResult._of_run(common, {k: values.get(k) for k in _SF_SIGNALS})
 
 
-def _sf_recorded(signals):
+def _sf_recorded(signals, derive_edges=True):
     """(signals wanted, signals the loop must record for them). The loop records what it
-    alone knows; e, omega and the tube edges are derived from it on first access, bit for
-    bit what the loop would have recorded."""
+    alone knows; e, omega and (if derive_edges) the tube edges are derived from it on first
+    access, bit for bit what the loop would have recorded."""
     wanted = _SF_SIGNALS if signals is None else _signal_list(signals, _SF_SIGNALS)
     needs = set(wanted)
     if "e" in needs:
         needs |= {"x", "xr"}
     if "omega" in needs:
         needs.add("x")
-    return wanted, [k for k in _SF_SIGNALS if k in needs and k not in _SF_DERIVED]
+    derived = _SF_DERIVED if derive_edges else ("e", "omega")
+    return wanted, [k for k in _SF_SIGNALS if k in needs and k not in derived]
 
 
 def _filled(rows, value):
@@ -1097,14 +1169,14 @@ class MimoSimulationResult(_Result):
         return None
 
 
-def _input_rows(name, value, n_steps, m, dt, optional=False):
+def _input_rows(name, value, n_steps, m, dt, optional=False, first=0):
     """A signal as a C-contiguous (1 or n_steps, m) array: a number or (m,) vector is one
     row; an (N, m) array (or (N,) for m = 1) one row per step; a callable t -> (m,) is
-    called once per step."""
+    called once per step (steps first .. first + n_steps - 1)."""
     if optional and value is None:
         return np.zeros((0, m))
     if callable(value):
-        t = np.arange(n_steps) * dt
+        t = (first + np.arange(n_steps)) * dt
         try:
             out = np.array([np.broadcast_to(np.asarray(value(tk), dtype=float), (m,)) for tk in t])
         except (TypeError, ValueError) as exc:
@@ -1130,11 +1202,24 @@ def _input_rows(name, value, n_steps, m, dt, optional=False):
     out = np.ascontiguousarray(out, dtype=float)
     if not np.all(np.isfinite(out)):
         bad = int(np.argwhere(~np.isfinite(out))[0][0])
-        raise InvalidParameterError(name, f"non-finite value at step {bad}")
+        raise InvalidParameterError(name, f"non-finite value at step {first + bad}")
     return out
 
 
-def _band(tube, ctrl, n_steps):
+def _input_window(name, value, n_steps, m, dt, windows, optional=False, always=False):
+    """:func:`_input_rows`, or with ``windows`` a window of it for a callable (and for any
+    value if ``always``)."""
+    if windows is None or not (callable(value) or always):
+        return _input_rows(name, value, n_steps, m, dt, optional)
+    if callable(value):
+        return windows.add(lambda f, c, t: _input_rows(name, value, c, m, dt, False, f), (m,))
+    rows = _input_rows(name, value, n_steps, m, dt, optional)
+    if rows.shape[0] == 1:
+        return windows.add(lambda f, c, t: np.broadcast_to(rows, (c, m)), (m,))
+    return windows.add(lambda f, c, t: rows[f : f + c], (m,))
+
+
+def _band(tube, ctrl, n_steps, windows=None):
     if tube is None:
         return np.zeros((0, ctrl.inputs)), np.zeros((0, ctrl.inputs))
     if not ctrl.tube_enabled:
@@ -1143,6 +1228,13 @@ def _band(tube, ctrl, n_steps):
         lo, hi = tube
     except (TypeError, ValueError) as exc:
         raise InvalidParameterError("tube", "expected (lower, upper)") from exc
+    if windows is not None and (callable(lo) or callable(hi)):
+        # both edges windowed: the loop takes them of one length (and checks lower <= upper)
+        m, dt = ctrl.inputs, ctrl.dt
+        return tuple(
+            _input_window(name, v, n_steps, m, dt, windows, always=True)
+            for name, v in (("tube lower", lo), ("tube upper", hi))
+        )
     lo = _input_rows("tube lower", lo, n_steps, ctrl.inputs, ctrl.dt)
     hi = _input_rows("tube upper", hi, n_steps, ctrl.inputs, ctrl.dt)
     if lo.shape[0] != hi.shape[0]:  # one constant, one per step
@@ -1186,13 +1278,16 @@ def _simulate_mimo(
     width = sum(
         widths.get(k, n if k in ("x", "xr", "e", "xr_lower", "xr_upper") else m) for k in names
     )
-    r_arr = _input_rows("r", r, n_steps, m, ctrl.dt)
-    d_arr = _input_rows("d", d, n_steps, m, ctrl.dt)
-    lo, hi = _band(tube, ctrl, n_steps)
-    pref = _input_rows("u_pref", u_pref, n_steps, m, ctrl.dt, optional=True)
-    per_step = sum(a.shape[0] > 1 for a in (r_arr, d_arr, lo, hi, pref)) * m
+    band_in = tuple(tube) if isinstance(tube, (tuple, list)) else ()
+    windows = _windowed(n_steps, every, ctrl.dt, r, d, u_pref, *band_in)
+    r_arr = _input_window("r", r, n_steps, m, ctrl.dt, windows)
+    d_arr = _input_window("d", d, n_steps, m, ctrl.dt, windows)
+    lo, hi = _band(tube, ctrl, n_steps, windows)
+    pref = _input_window("u_pref", u_pref, n_steps, m, ctrl.dt, windows, optional=True)
+    per_step = sum(a.shape[0] == n_steps > 1 for a in (r_arr, d_arr, lo, hi, pref)) * m
     _require_memory(n_steps, rows, width, per_step)
-    if not d_arr.any():
+    recorded_input = _recorded if windows is None else windows.recorded
+    if d_arr.shape[0] == 1 and not d_arr.any():
         d_arr = np.zeros((0, m))
     nonlinear = getattr(plant, "W", None) is not None
     out = _run(
@@ -1214,6 +1309,8 @@ def _simulate_mimo(
             plant.W if nonlinear else np.zeros((0, 0)),
             plant.basis._for(plant.order, "plant.basis") if nonlinear else _core.BasisSpec(),
             plant.substeps if nonlinear else 10,
+            windows,
+            WINDOW,
         ),
         progress,
         n_steps,
@@ -1225,10 +1322,10 @@ def _simulate_mimo(
         band = tuple(np.asarray(e, dtype=float)[None, :] for e in edges)
     common = dict(
         t=np.arange(0, n_steps, every) * ctrl.dt,
-        r=_recorded(r_arr, rows, every),
-        d=_recorded(d_arr if d_arr.shape[0] else np.zeros((1, m)), rows, every),
-        uc_lower=_recorded(band[0], rows, every),
-        uc_upper=_recorded(band[1], rows, every),
+        r=recorded_input(r_arr, rows, every),
+        d=recorded_input(d_arr if d_arr.shape[0] else np.zeros((1, m)), rows, every),
+        uc_lower=recorded_input(band[0], rows, every),
+        uc_upper=recorded_input(band[1], rows, every),
         dt=ctrl.dt,
         tube=ctrl.tube_enabled,
         inputs=m,

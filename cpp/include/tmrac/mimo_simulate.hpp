@@ -43,10 +43,10 @@ void put_matrix(Eigen::Map<RowMatrix>& rec, Eigen::Index j, const Matrix& a) noe
 
 //! Runs `steps` steps from the initial states of plant and controller (both reset first).
 //! r: 1 or steps rows of m; lower, upper: 0 rows (the controller's band), 1 or steps; d: 0
-//! rows (none), 1 or steps. Throws InvalidParameter for bad inputs before the loop,
-//! SimulationError if the loop stops producing finite values, Interrupted if stopped.
-//! Plant: MimoLinearPlant or NonlinearPlant (anything with order(), inputs(), state(),
-//! reset(), advance(u) and advance(u, d)).
+//! rows (none), 1 or steps (or window rows, SimulationOptions::refill). Throws InvalidParameter for
+//! bad inputs before the loop, SimulationError if the loop stops producing finite values,
+//! Interrupted if stopped. Plant: MimoLinearPlant or NonlinearPlant (anything with order(),
+//! inputs(), state(), reset(), advance(u) and advance(u, d)).
 template <class Plant, int N, int M, class Basis>
 void simulate(Plant& plant, MimoStateFeedbackTMRAC<N, M, Basis>& ctrl, Eigen::Index steps,
               const Eigen::Ref<const RowMatrix>& r, const Eigen::Ref<const RowMatrix>& lower,
@@ -62,7 +62,6 @@ void simulate(Plant& plant, MimoStateFeedbackTMRAC<N, M, Basis>& ctrl, Eigen::In
                                         " inputs but the controller has " + std::to_string(n) +
                                         " and " + std::to_string(m));
   }
-  const bool banded = detail::check_mimo_inputs(ctrl.tube_enabled(), steps, m, r, lower, upper, d);
   if (u_pref.rows() != 0) {
     if (!ctrl.tube_enabled()) {
       throw InvalidParameter("u_pref", "a classical controller has no u_c to prefer");
@@ -70,8 +69,17 @@ void simulate(Plant& plant, MimoStateFeedbackTMRAC<N, M, Basis>& ctrl, Eigen::In
     if (ctrl.objective().preference != Objective::Preference::value) {
       throw InvalidParameter("u_pref", "the objective prefers the nearest_zero rule, not a signal");
     }
-    detail::check_mimo_inputs(true, steps, m, u_pref, lower, upper, RowMatrix(0, m));
   }
+  detail::InputWindow window(options, steps);
+  window.start();
+  auto check_inputs = [&, span = window.span()](Eigen::Index = 0) {
+    const bool banded = detail::check_mimo_inputs(ctrl.tube_enabled(), span, m, r, lower, upper, d);
+    if (u_pref.rows() != 0) {
+      detail::check_mimo_inputs(true, span, m, u_pref, lower, upper, RowMatrix(0, m));
+    }
+    return banded;
+  };
+  const bool banded = check_inputs();
   auto rows = [&](const auto& a, Eigen::Index cols, const char* name) {
     detail::check_record(a, rows_needed, cols, name);
   };
@@ -94,12 +102,13 @@ void simulate(Plant& plant, MimoStateFeedbackTMRAC<N, M, Basis>& ctrl, Eigen::In
   for (Eigen::Index k = 0; k < steps; ++k) {
     const auto& x = plant.state();
     if (limited) detail::check_sample(k, x, 0.0, options, "x");
-    if (banded) ctrl.set_band(detail::at(lower, k), detail::at(upper, k));
-    if (u_pref.rows() != 0 && !ctrl.set_u_pref(detail::at(u_pref, k))) {
+    const Eigen::Index i = window.index(k, check_inputs, restore);
+    if (banded) ctrl.set_band(detail::at(lower, i), detail::at(upper, i));
+    if (u_pref.rows() != 0 && !ctrl.set_u_pref(detail::at(u_pref, i))) {
       restore();
       throw InvalidParameter("u_pref", "at step " + std::to_string(k) + " lies outside the band");
     }
-    const auto rk = detail::at(r, k);
+    const auto rk = detail::at(r, i);
     const Input& u = ctrl.step(x, rk);
     if (ctrl.status() != StepStatus::ok || !(u.cwiseAbs().maxCoeff() <= options.max_abs)) {
       restore();
@@ -133,7 +142,7 @@ void simulate(Plant& plant, MimoStateFeedbackTMRAC<N, M, Basis>& ctrl, Eigen::In
       hi.advance(in_hi);
     }
     if (d.rows() != 0) {
-      plant.advance(u, detail::at(d, k));
+      plant.advance(u, detail::at(d, i));
     } else {
       plant.advance(u);
     }

@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <limits>
@@ -53,6 +54,14 @@ struct SimulationOptions {
   //! Steps to run; -1: r.size(). Given, each per-step input (r, the band, d, u_pref) holds
   //! one value (constant over the run, no per-step storage) or one per step.
   Eigen::Index steps{-1};
+  //! If set (with steps), each per-step input holds one value or `window` values, not one per
+  //! step, so that inputs computed on the fly cost `window` values whatever the horizon: at
+  //! step 0 and every window-th step k, refill(refill_data, k, count) rewrites their first
+  //! count = min(window, steps - k) values for steps k .. k + count - 1 (checked as the
+  //! run's inputs are). false stops the run with Interrupted(k) (the caller's reason).
+  bool (*refill)(void* refill_data, Eigen::Index first, Eigen::Index count){nullptr};
+  void* refill_data{nullptr};
+  Eigen::Index window{0};
 };
 
 //! A run stopped by SimulationOptions::stop (e.g. Ctrl-C); `step()` steps were done.
@@ -75,6 +84,43 @@ inline Eigen::Index run_steps(const Eigen::Ref<const Eigen::VectorXd>& r,
                               const SimulationOptions& o) noexcept {
   return o.steps >= 0 ? o.steps : r.size();
 }
+
+//! Where step k's entries of the per-step inputs are: k itself, or for windowed inputs
+//! (SimulationOptions::refill) k less the current window's first step. `check(first)`
+//! checks a window once refilled; `restore()` runs before an exception leaves the loop.
+class InputWindow {
+ public:
+  InputWindow(const SimulationOptions& o, Eigen::Index steps) : o_(o), steps_(steps) {}
+
+  //! Entries each per-step input holds (1 for a constant aside).
+  Eigen::Index span() const noexcept { return o_.refill ? std::min(o_.window, steps_) : steps_; }
+
+  //! Fills the first window (nothing unless windowed); before the inputs are checked.
+  void start() {
+    if (o_.refill && steps_ > 0) fill(0);
+  }
+
+  template <class Check, class Restore>
+  Eigen::Index index(Eigen::Index k, Check&& check, Restore&& restore) {
+    if (o_.refill && k != 0 && k % o_.window == 0) {
+      try {
+        fill(k);
+        check(k);
+      } catch (...) {
+        restore();
+        throw;
+      }
+    }
+    return k - first_;
+  }
+
+ private:
+  void fill(Eigen::Index k);
+
+  const SimulationOptions& o_;
+  const Eigen::Index steps_;
+  Eigen::Index first_{0};
+};
 
 //! Entry k of a per-step input of one (constant) or `steps` entries.
 inline double at(const Eigen::Ref<const Eigen::VectorXd>& v, Eigen::Index k) noexcept {
@@ -202,9 +248,15 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
     throw InvalidParameter("plant", "has order " + std::to_string(plant.order()) +
                                         " but the controller has order " + std::to_string(n));
   }
-  const bool banded = detail::check_run_inputs(ctrl.tube_enabled(), steps, r, lower, upper, d);
-  detail::check_u_pref(u_pref, steps, ctrl.objective(), ctrl.tube_enabled(), lower, upper,
-                       ctrl.band());
+  detail::InputWindow window(options, steps);
+  window.start();
+  const Band own = ctrl.band();
+  auto check_inputs = [&, span = window.span()](Eigen::Index = 0) {
+    const bool banded = detail::check_run_inputs(ctrl.tube_enabled(), span, r, lower, upper, d);
+    detail::check_u_pref(u_pref, span, ctrl.objective(), ctrl.tube_enabled(), lower, upper, own);
+    return banded;
+  };
+  const bool banded = check_inputs();
   auto rows = [&](const auto& m, Eigen::Index cols, const char* name) {
     detail::check_record(m, rows_needed, cols, name);
   };
@@ -224,9 +276,11 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
     decltype(auto) x = detail::measured_state<N>(plant, n);
     // Without a limit a non-finite x is caught by the step's own input check.
     if (limited) detail::check_sample(k, x, 0.0, options, "x");
-    if (banded) ctrl.set_band(detail::at(lower, k), detail::at(upper, k));
-    if (u_pref.size() != 0) ctrl.set_u_pref(detail::at(u_pref, k));
-    const double rk = detail::at(r, k);
+    const Eigen::Index i = window.index(k, check_inputs,
+                                        [&] { ctrl.set_band(own.lower, own.upper); });
+    if (banded) ctrl.set_band(detail::at(lower, i), detail::at(upper, i));
+    if (u_pref.size() != 0) ctrl.set_u_pref(detail::at(u_pref, i));
+    const double rk = detail::at(r, i);
     const double u = ctrl.step(x, rk);
     loop.check(k, u);
     if (k % every == 0) {
@@ -245,7 +299,7 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
       if (out.theta_c.size()) out.theta_c(j) = ctrl.theta_c();
     }
     loop.advance(k, rk);
-    plant.advance(u, d.size() != 0 ? detail::at(d, k) : 0.0);
+    plant.advance(u, d.size() != 0 ? detail::at(d, i) : 0.0);
   }
   loop.finish(steps);
 }
@@ -311,9 +365,15 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
                                         " but the controller has order " + std::to_string(n));
   }
   check_output_plant(ss, ctrl.reference(), ctrl.sign(), allow_nonminimum_phase);
-  const bool banded = detail::check_run_inputs(ctrl.tube_enabled(), steps, r, lower, upper, d);
-  detail::check_u_pref(u_pref, steps, ctrl.objective(), ctrl.tube_enabled(), lower, upper,
-                       ctrl.band());
+  detail::InputWindow window(options, steps);
+  window.start();
+  const Band own = ctrl.band();
+  auto check_inputs = [&, span = window.span()](Eigen::Index = 0) {
+    const bool banded = detail::check_run_inputs(ctrl.tube_enabled(), span, r, lower, upper, d);
+    detail::check_u_pref(u_pref, span, ctrl.objective(), ctrl.tube_enabled(), lower, upper, own);
+    return banded;
+  };
+  const bool banded = check_inputs();
   auto rows = [&](const auto& m, Eigen::Index cols, const char* name) {
     detail::check_record(m, rows_needed, cols, name);
   };
@@ -333,9 +393,11 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
   for (Eigen::Index k = 0; k < steps; ++k) {
     const double y = plant.output();
     if (limited) detail::check_sample(k, plant.state(), y, options, "y");
-    if (banded) ctrl.set_band(detail::at(lower, k), detail::at(upper, k));
-    if (u_pref.size() != 0) ctrl.set_u_pref(detail::at(u_pref, k));
-    const double rk = detail::at(r, k);
+    const Eigen::Index i = window.index(k, check_inputs,
+                                        [&] { ctrl.set_band(own.lower, own.upper); });
+    if (banded) ctrl.set_band(detail::at(lower, i), detail::at(upper, i));
+    if (u_pref.size() != 0) ctrl.set_u_pref(detail::at(u_pref, i));
+    const double rk = detail::at(r, i);
     const double u = ctrl.step(y, rk);
     loop.check(k, u);
     if (k % every == 0) {
@@ -354,7 +416,7 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
       if (out.theta_c.size()) out.theta_c(j) = ctrl.theta_c();
     }
     loop.advance(k, rk);
-    plant.advance(u, d.size() != 0 ? detail::at(d, k) : 0.0);
+    plant.advance(u, d.size() != 0 ? detail::at(d, i) : 0.0);
   }
   loop.finish(steps);
 }
