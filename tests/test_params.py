@@ -151,3 +151,29 @@ def test_second_init_is_refused_and_the_controller_unchanged():
     assert ctrl.dt == 1e-3 and ctrl.tube == (-1.0, 1.0)
     again = pickle.loads(pickle.dumps(ctrl))
     assert again.dt == 1e-3 and np.array_equal(again.get_state()["theta_i"], before["theta_i"])
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda **kw: tmrac.StateFeedbackTMRAC(
+            tmrac.ReferenceModel(A=[[-5.0]], b=[2.0]), dt=1e-3, tube=(-1, 1), **kw
+        ),
+        lambda **kw: tmrac.OutputFeedbackTMRAC(
+            tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0]),
+            order=1,
+            lam=[],
+            dt=1e-3,
+            tube=(-1, 1),
+            **kw,
+        ),
+    ],
+)
+def test_a_misspelt_keyword_is_named_first_with_the_nearest_parameter(make):
+    # Named even though gamma_i (required) is missing too: the typo is the likelier cause.
+    with pytest.raises(
+        TypeError, match=r"unexpected keyword argument 'gama_i'; did you mean 'gamma_i'\?"
+    ):
+        make(gama_i=9.0)
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'zzz'$"):
+        make(gamma_i=9.0, zzz=1.0)

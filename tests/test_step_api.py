@@ -113,3 +113,35 @@ def test_submodules_load_on_first_use():
 def test_zero_b_r_rejected():
     with pytest.raises(tmrac.InvalidParameterError, match=r"^b_r\b"):
         tmrac.ReferenceModel([[-1.0]], [0.0])
+
+
+@pytest.mark.parametrize("bad", ["2", None, True, 1 + 2j, np.complex128(1.0), [1.0]])
+def test_step_scalar_inputs_must_be_real_numbers(bad):
+    """y and r of a step: a named error, not pybind11's list of overloads nor a silent cast;
+    the controller is untouched."""
+    from tmrac import examples
+
+    _, of = examples._example2_loop(1e-3)
+    sf = example1_controller()
+    calls = [(of, "y", lambda: of.step(bad, 0.0)), (of, "r", lambda: of.step(0.0, bad))]
+    calls.append((sf, "r", lambda: sf.step(np.zeros(1), bad)))
+    for ctrl, name, call in calls:
+        before = ctrl.get_state()
+        with pytest.raises(tmrac.InvalidParameterError, match=rf"^{name}: expected a real number"):
+            call()
+        after = ctrl.get_state()
+        assert before.keys() == after.keys()
+        for key in before:
+            np.testing.assert_array_equal(np.asarray(after[key]), np.asarray(before[key]))
+
+
+@pytest.mark.parametrize("good", [2, np.float32(2.0), np.int64(2), np.float64(2.0)])
+def test_step_takes_any_real_number(good):
+    from tmrac import examples
+
+    _, a = examples._example2_loop(1e-3)
+    _, b = examples._example2_loop(1e-3)
+    assert a.step(0.5, good) == b.step(0.5, 2.0)
+    assert example1_controller().step(np.zeros(1), good) == example1_controller().step(
+        np.zeros(1), 2.0
+    )

@@ -523,9 +523,27 @@ py::class_<P> bind_parameters(py::module_& m, const char* name) {
       .def_readwrite("objective", &P::objective);
 }
 
+//! A step's scalar input: a Python or numpy real number (not a bool, string, None or complex,
+//! which pybind11 would reject with a list of overloads or take silently), else
+//! InvalidParameter naming it.
+double real(py::handle v, const char* name) {
+  if (PyFloat_Check(v.ptr())) return PyFloat_AS_DOUBLE(v.ptr());
+  const bool integer = PyLong_Check(v.ptr()) && !PyBool_Check(v.ptr());
+  const bool numpy_real = !integer && py::hasattr(v, "dtype") && py::hasattr(v, "ndim") &&
+                          v.attr("ndim").cast<int>() == 0 &&
+                          std::string("fiu").find(v.attr("dtype").attr("kind").cast<char>()) !=
+                              std::string::npos;
+  if (!integer && !numpy_real) {
+    const auto type = py::str(py::type::handle_of(v).attr("__name__")).cast<std::string>();
+    throw tmrac::InvalidParameter(name, "expected a real number, got " + type);
+  }
+  return v.cast<double>();
+}
+
 //! step(x, r) of state feedback: a native float64 vector is read in place (pybind11's array
 //! and Eigen casters cost more than the step); anything else goes through numpy's conversion.
-double step_state(HSF& h, py::handle x, double r) {
+double step_state(HSF& h, py::handle x, py::handle r_in) {
+  const double r = real(r_in, "r");
   auto bad = [&](const std::string& got) {  // built only for an error: step allocates nothing
     return tmrac::InvalidParameter("x", "expected " + std::to_string(h.order()) + " " + got);
   };
@@ -922,7 +940,10 @@ PYBIND11_MODULE(_core, m) {
          py::arg("A_r"), py::arg("b_r"), py::arg("c_r"), py::arg("order"), py::arg("params"))
       .def(
           "step",
-          [](HOF& h, double y, double r) { return h.visit([&](auto& c) { return c.step(y, r); }); },
+          [](HOF& h, py::handle y, py::handle r) {
+            const double yv = real(y, "y"), rv = real(r, "r");
+            return h.visit([&](auto& c) { return c.step(yv, rv); });
+          },
           py::arg("y"), py::arg("r"),
           "u for the measured output y and reference r; advances the controller (SPEC §5).");
 

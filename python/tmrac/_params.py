@@ -11,6 +11,8 @@ judges the values (signs of gains, SPD, Hurwitz, ranges, ``sign`` = ±1, ...).
 
 from __future__ import annotations
 
+import difflib
+
 import inspect
 from dataclasses import dataclass
 
@@ -340,8 +342,16 @@ def signature(kind):
 
 def bind(kind, args, kwargs):
     """Every parameter's value (defaults filled in) for a call ``__init__(*args, **kwargs)``;
-    a TypeError for a missing or unknown argument, as for any Python function."""
-    bound = signature(kind).bind(None, *args, **kwargs)
+    a TypeError for a missing or unknown argument, as for any Python function (an unknown
+    keyword first, with the nearest known one)."""
+    sig = signature(kind)
+    unknown = [k for k in kwargs if k not in sig.parameters or k == "self"]
+    if unknown:
+        known = [k for k in sig.parameters if k != "self"]
+        close = difflib.get_close_matches(unknown[0], known, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise TypeError(f"unexpected keyword argument {unknown[0]!r}{hint}")
+    bound = sig.bind(None, *args, **kwargs)
     bound.apply_defaults()
     out = dict(bound.arguments)
     del out["self"]
