@@ -1,4 +1,4 @@
-# The C API (cpp/include/tmrac/tmrac.h) as the shared library tmrac_c, its example and test
+# The C API (cpp/include/tmrac/tmrac.h) as the shared library tmrac_c, its example and tests
 # (with TMRAC_BUILD_TESTS), and the generic FMU binary tmrac_fmu (TMRAC_BUILD_FMU, on with the
 # Python build, installed as tmrac/_fmu/tmrac_fmu.so). Included by the top-level CMakeLists.txt
 # after the library targets.
@@ -32,7 +32,7 @@ add_library(tmrac::tmrac_c ALIAS tmrac_c)
 target_include_directories(
   tmrac_c PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
                  $<INSTALL_INTERFACE:include>)
-set_target_properties(tmrac_c PROPERTIES SOVERSION 1)  # TMRAC_C_API_VERSION
+set_target_properties(tmrac_c PROPERTIES SOVERSION 2)  # TMRAC_C_API_VERSION
 if(_tmrac_gnu_ld)
   target_link_options(tmrac_c PRIVATE
                       "LINKER:--version-script=${CMAKE_CURRENT_SOURCE_DIR}/cmake/tmrac_c.map")
@@ -96,4 +96,18 @@ if(TMRAC_BUILD_TESTS)
     endif()
     add_test(NAME ${_name} COMMAND ${_name})
   endforeach()
+  # The C API's real-time calls allocate nothing: c_api.cpp compiled into the check under
+  # EIGEN_RUNTIME_NO_MALLOC, as cpp/tests' no-malloc programs. Built with tmrac_c_tests.
+  add_executable(tmrac_c_no_malloc_tests tests/test_c_api_no_malloc.cpp)
+  target_link_libraries(tmrac_c_no_malloc_tests PRIVATE tmrac::tmrac)
+  target_compile_definitions(tmrac_c_no_malloc_tests PRIVATE EIGEN_RUNTIME_NO_MALLOC)
+  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(tmrac_c_no_malloc_tests PRIVATE -Wall -Wextra -Wpedantic -Werror)
+    if(TMRAC_SANITIZE)
+      target_compile_options(tmrac_c_no_malloc_tests PRIVATE ${_tmrac_san})
+      target_link_options(tmrac_c_no_malloc_tests PRIVATE ${_tmrac_san})
+    endif()
+  endif()
+  add_dependencies(tmrac_c_tests tmrac_c_no_malloc_tests)
+  add_test(NAME tmrac_c_no_malloc_tests COMMAND tmrac_c_no_malloc_tests)
 endif()

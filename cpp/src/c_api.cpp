@@ -6,11 +6,13 @@
 #include <Eigen/Core>
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <memory>
 #include <new>
 #include <string>
 
+#include "tmrac/basis.hpp"
 #include "tmrac/controller_state.hpp"
 #include "tmrac/discretization.hpp"
 #include "tmrac/errors.hpp"
@@ -28,18 +30,28 @@ namespace {
 constexpr int kDyn = Eigen::Dynamic;
 using SF = tmrac::StateFeedbackTMRAC<kDyn>;
 using OF = tmrac::OutputFeedbackTMRAC<kDyn, kDyn>;
-using MS = tmrac::MimoStateFeedbackTMRAC<kDyn, kDyn>;
+// With StandardBasis always (empty: no basis), as the Python module builds it.
+using MS = tmrac::MimoStateFeedbackTMRAC<kDyn, kDyn, tmrac::StandardBasis>;
 using RowMatrix = Eigen::Matrix<double, kDyn, kDyn, Eigen::RowMajor>;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
-thread_local std::string last_error;
+// A fixed buffer, not a std::string: a real-time call that fails (a refused band, a NULL
+// argument) records its message without allocating. Longer messages are cut.
+thread_local char last_error[1024] = "";
+
+tmrac_error fail(tmrac_error code, const char* message) noexcept {
+  std::snprintf(last_error, sizeof last_error, "%s", message);
+  return code;
+}
 
 tmrac_error fail(tmrac_error code, const std::string& message) noexcept {
-  try {
-    last_error = message;
-  } catch (...) {  // no memory for the message: the code still says what happened
-  }
+  return fail(code, message.c_str());
+}
+
+//! "where: what", without allocating (also when memory ran out).
+tmrac_error fail(tmrac_error code, const char* where, const char* what) noexcept {
+  std::snprintf(last_error, sizeof last_error, "%s: %s", where, what);
   return code;
 }
 
@@ -51,11 +63,11 @@ tmrac_error guarded(const char* where, F&& f) noexcept {
   } catch (const tmrac::InvalidParameter& e) {
     return fail(TMRAC_ERROR_INVALID_PARAMETER, e.what());
   } catch (const std::bad_alloc&) {
-    return fail(TMRAC_ERROR_OUT_OF_MEMORY, std::string(where) + ": out of memory");
+    return fail(TMRAC_ERROR_OUT_OF_MEMORY, where, "out of memory");
   } catch (const std::exception& e) {
-    return fail(TMRAC_ERROR_INTERNAL, std::string(where) + ": " + e.what());
+    return fail(TMRAC_ERROR_INTERNAL, where, e.what());
   } catch (...) {
-    return fail(TMRAC_ERROR_INTERNAL, std::string(where) + ": unknown error");
+    return fail(TMRAC_ERROR_INTERNAL, where, "unknown error");
   }
 }
 
@@ -82,8 +94,58 @@ VectorXd optional_vector(const double* a, int size) {
   return a == nullptr ? VectorXd() : VectorXd(Eigen::Map<const VectorXd>(a, size));
 }
 
-int regressor_size(int kind, int n, int m) {
-  return kind == TMRAC_OUTPUT_FEEDBACK ? 2 * n : (kind == TMRAC_STATE_FEEDBACK ? n + 1 : n + m);
+int regressor_size(int kind, int n, int m, int q) {
+  return kind == TMRAC_OUTPUT_FEEDBACK ? 2 * n : (kind == TMRAC_STATE_FEEDBACK ? n + 1 : n + q + m);
+}
+
+bool has_basis(const tmrac_basis& b) {
+  return b.constant != 0 || b.monomials != 0 || b.powers != nullptr || b.abs_powers != nullptr ||
+         b.rbfs != 0 || b.centers != nullptr || b.sigmas != nullptr;
+}
+
+//! A count of basis rows: >= 0, and its arrays given exactly when it is positive.
+void check_rows(int count, const char* name, const void* a, const char* a_name, bool a_required,
+                const void* b = nullptr, const char* b_name = nullptr) {
+  if (count < 0) invalid(name, "must be >= 0, got " + std::to_string(count));
+  if (count == 0) {
+    for (const auto& [arr, arr_name] : {std::pair{a, a_name}, std::pair{b, b_name}}) {
+      if (arr != nullptr) invalid(arr_name, std::string("given, but ") + name + " is 0");
+    }
+  } else if (a_required && a == nullptr) {
+    invalid(a_name,
+            std::string("required (NULL given) with ") + name + " = " + std::to_string(count));
+  }
+}
+
+//! The C fields as a BasisSpec; the values are checked by StandardBasis (detail::check_basis).
+tmrac::BasisSpec basis_spec(const tmrac_parameters& p) {
+  const tmrac_basis& b = p.basis;
+  tmrac::BasisSpec spec;
+  if (!has_basis(b)) return spec;
+  if (p.kind != TMRAC_MIMO_STATE_FEEDBACK) {
+    invalid("basis", "needs kind TMRAC_MIMO_STATE_FEEDBACK (state feedback, any m >= 1)");
+  }
+  check_rows(b.monomials, "basis.monomials", b.powers, "basis.powers", true, b.abs_powers,
+             "basis.abs_powers");
+  check_rows(b.rbfs, "basis.rbfs", b.centers, "basis.centers", true);
+  if (b.rbfs > 0 && b.sigmas == nullptr) {
+    invalid("basis.sigmas", "required (NULL given) with basis.rbfs = " + std::to_string(b.rbfs));
+  }
+  if (b.rbfs == 0 && b.sigmas != nullptr) invalid("basis.sigmas", "given, but basis.rbfs is 0");
+  using RowInts = Eigen::Matrix<int, kDyn, kDyn, Eigen::RowMajor>;
+  const int n = p.n;
+  spec.constant = b.constant != 0;
+  if (b.monomials > 0) {
+    spec.powers = Eigen::Map<const RowInts>(b.powers, b.monomials, n);
+    spec.abs_powers = b.abs_powers
+                          ? Eigen::MatrixXi(Eigen::Map<const RowInts>(b.abs_powers, b.monomials, n))
+                          : Eigen::MatrixXi::Zero(b.monomials, n);
+  }
+  if (b.rbfs > 0) {
+    spec.centers = matrix(b.centers, b.rbfs, n);
+    spec.sigmas = Eigen::Map<const VectorXd>(b.sigmas, b.rbfs);
+  }
+  return spec;
 }
 
 void check_sizes(const tmrac_parameters& p) {
@@ -229,7 +291,7 @@ extern "C" {
 
 const char* tmrac_version(void) { return TMRAC_VERSION_STRING; }
 
-const char* tmrac_last_error(void) { return last_error.c_str(); }
+const char* tmrac_last_error(void) { return last_error; }
 
 void tmrac_parameters_init(tmrac_parameters* p) {
   if (p == nullptr) return;
@@ -254,7 +316,8 @@ tmrac_error tmrac_create(const tmrac_parameters* p, tmrac_controller** out) {
     check_sizes(*p);
     auto c = std::make_unique<tmrac_controller>();
     c->kind = p->kind, c->n = p->n, c->m = p->m, c->nr = p->nr;
-    c->p = regressor_size(p->kind, p->n, p->m);
+    const tmrac::BasisSpec spec = basis_spec(*p);
+    c->p = regressor_size(p->kind, p->n, p->m, static_cast<int>(spec.size()));
     const MatrixXd A_r = required(p->A_r, p->nr, p->nr, "A_r");
     const MatrixXd B_r = required(p->B_r, p->nr, p->m, "B_r");
     if (p->kind == TMRAC_STATE_FEEDBACK) {
@@ -271,7 +334,10 @@ tmrac_error tmrac_create(const tmrac_parameters* p, tmrac_controller** out) {
       const VectorXd c_r = required(p->c_r, p->nr, 1, "c_r");
       c->of = std::make_unique<OF>(tmrac::ReferenceModel(A_r, B_r.col(0), c_r), p->n, op);
     } else {
-      c->ms = std::make_unique<MS>(A_r, B_r, mimo_parameters(*p, c->p));
+      // check_basis names the values' field (basis.monomials, basis.rbf) if they do not fit.
+      const tmrac::StandardBasis phi = spec.size() ? tmrac::StandardBasis(spec, p->n)
+                                                   : tmrac::StandardBasis();
+      c->ms = std::make_unique<MS>(A_r, B_r, mimo_parameters(*p, c->p), phi);
     }
     *out = c.release();
     return TMRAC_OK;

@@ -7,7 +7,8 @@
  * failure is a tmrac_error code, with a message in tmrac_last_error() (per thread).
  *
  * Matrices are row-major (C order). Sizes: n the plant order, m the inputs, p the regressor
- * size: n + 1 (state feedback), 2 n (output feedback), n + m (MIMO state feedback).
+ * size: n + 1 (state feedback), 2 n (output feedback), n + q + m (MIMO state feedback with q
+ * basis functions, q = 0 without a basis).
  *
  * Link with -ltmrac_c (CMake: find_package(tmrac) then tmrac::tmrac_c).
  */
@@ -32,8 +33,8 @@
 extern "C" {
 #endif
 
-/* Bumped when a struct or a call changes incompatibly. */
-#define TMRAC_C_API_VERSION 1
+/* Bumped when a struct or a call changes incompatibly (2: tmrac_parameters.basis). */
+#define TMRAC_C_API_VERSION 2
 
 typedef struct tmrac_controller tmrac_controller;
 
@@ -48,7 +49,8 @@ typedef enum tmrac_error {
 typedef enum tmrac_kind {
   TMRAC_STATE_FEEDBACK = 0, /* Section 3, one input (StateFeedbackTMRAC) */
   TMRAC_OUTPUT_FEEDBACK = 1, /* Section 4, one input (OutputFeedbackTMRAC) */
-  TMRAC_MIMO_STATE_FEEDBACK = 2 /* SPEC §9, m >= 1 inputs (MimoStateFeedbackTMRAC) */
+  TMRAC_MIMO_STATE_FEEDBACK = 2 /* SPEC §9, m >= 1 inputs, optionally a basis phi(x) (§11;
+                                   MimoStateFeedbackTMRAC<N, M, StandardBasis>) */
 } tmrac_kind;
 
 /* What a step did with its sample (tmrac::StepStatus). */
@@ -58,6 +60,26 @@ typedef enum tmrac_step_status {
   TMRAC_STEP_INVALID_OUTPUT = 2, /* the computed u was not finite: as above */
   TMRAC_STEP_CONTROL_LOST = 3 /* hedging: u limited and used, command far beyond u_max */
 } tmrac_step_status;
+
+/* Basis functions phi(x) of matched nonlinear uncertainty (SPEC §11, tmrac::StandardBasis):
+ * the regressor becomes omega = [x; phi(x); r], of n + q + m entries, q = (constant ? 1 : 0)
+ * + monomials + rbfs. The entries of phi in this order: the constant 1, the monomials
+ * prod_i x_i^powers[k][i] |x_i|^abs_powers[k][i] (k < monomials), the Gaussians
+ * exp(-|x - c_j|^2 / (2 sigma_j^2)) (j < rbfs, c_j row j of centers). Every field zero or NULL
+ * (as tmrac_parameters_init leaves it): no basis. Only for TMRAC_MIMO_STATE_FEEDBACK (any
+ * m >= 1, m = 1 included). Errors name the field: basis (another kind), basis.monomials (a
+ * negative count, exponents outside 0..64), basis.powers, basis.abs_powers, basis.centers,
+ * basis.sigmas (NULL where required, or given with a zero count), basis.rbfs (a negative
+ * count), basis.rbf (non-finite centres, widths not > 0). */
+typedef struct tmrac_basis {
+  int constant; /* nonzero: phi starts with the constant 1 */
+  int monomials; /* rows of powers and abs_powers, >= 0 */
+  const int* powers; /* monomials x n exponents in 0..64 (required when monomials > 0) */
+  const int* abs_powers; /* monomials x n exponents in 0..64 of |x_i|; NULL: zero */
+  int rbfs; /* Gaussian radial basis functions, >= 0 */
+  const double* centers; /* rbfs x n (required when rbfs > 0) */
+  const double* sigmas; /* rbfs widths, finite and > 0 (required when rbfs > 0) */
+} tmrac_basis;
 
 /* Every setting of a controller. tmrac_parameters_init() fills the defaults (those of the
  * C++ and Python APIs); a NULL array means its default. The arrays are read by tmrac_create
@@ -106,6 +128,8 @@ typedef struct tmrac_parameters {
   int u_pref_nearest_zero; /* nonzero: u_pref = clamp(-r, band) */
   const double* u_pref; /* m entries; NULL: zero */
   double u_bound; /* one input: |u| <= u_bound where the band allows; INFINITY: none */
+
+  tmrac_basis basis; /* MIMO state feedback: phi(x) of SPEC §11; all zero: none */
 } tmrac_parameters;
 
 /* The version of the library, e.g. "0.1.0". */
@@ -123,7 +147,8 @@ TMRAC_C_API tmrac_error tmrac_create(const tmrac_parameters* p, tmrac_controller
 /* Frees the controller; NULL is ignored. */
 TMRAC_C_API void tmrac_destroy(tmrac_controller* c);
 
-/* Sizes of the controller: kind, n, m, nr and the regressor size p (any may be NULL). */
+/* Sizes of the controller: kind, n, m, nr and the regressor size p (any may be NULL); with
+ * a basis of q functions p = n + q + m. */
 TMRAC_C_API tmrac_error tmrac_dimensions(const tmrac_controller* c, int* kind, int* n, int* m,
                                          int* nr, int* p);
 
@@ -151,10 +176,10 @@ TMRAC_C_API tmrac_error tmrac_reset(tmrac_controller* c);
 
 /* The adapted state as a flat array, to save and restore: a restored controller continues
  * bit for bit. Layout, for one input: x_r (nr), theta_I (p), theta_c, x_1 (n - 1, output
- * feedback only), x_2 (ditto), u, band lower, band upper. MIMO: x_r (n), Theta_I (p x m,
- * column-major), Theta_c (m x m, column-major), u (m), band lower (m), band upper (m).
- * tmrac_state_size gives the count (0 for NULL). tmrac_set_state validates everything and
- * changes nothing on failure. */
+ * feedback only), x_2 (ditto), u, band lower, band upper. MIMO (with or without a basis):
+ * x_r (n), Theta_I (p x m, column-major), Theta_c (m x m, column-major), u (m), band lower (m),
+ * band upper (m). tmrac_state_size gives the count (0 for NULL). tmrac_set_state validates
+ * everything and changes nothing on failure. */
 TMRAC_C_API size_t tmrac_state_size(const tmrac_controller* c);
 TMRAC_C_API tmrac_error tmrac_get_state(const tmrac_controller* c, double* state, size_t size);
 TMRAC_C_API tmrac_error tmrac_set_state(tmrac_controller* c, const double* state, size_t size);
