@@ -1,8 +1,9 @@
 """The FMU export (tmrac.fmu, the generic binary cpp/fmu/tmrac_fmu.cpp) through fmpy.
 
 fmpy's model-description validation passes; a closed loop stepped through fmpy's FMU2Slave
-with the plant in Python reproduces tmrac.simulate to 1e-12 on Examples 1, 2 and 3 and with
-robust options and objectives; fmpy.simulate_fmu runs an FMU open loop from an input table;
+with the plant in Python reproduces tmrac.simulate to 1e-12 on Examples 1, 2, 3 and 4 (the
+wing rock, a basis phi(x), the plant by RK4 in Python) and with robust options, objectives and
+bases of two inputs; fmpy.simulate_fmu runs an FMU open loop from an input table;
 communication steps of K h, the refusal of any other step, the output before the first step,
 fmi2Reset, FMU states (get/set, serialised), parameters, the band inputs, refused samples, the
 logged reasons; the `tmrac export-fmu` command; the FMU compiles against the standard's own
@@ -13,6 +14,7 @@ build tree).
 """
 
 import ctypes
+import math
 import os
 import shutil
 import subprocess
@@ -24,7 +26,8 @@ from cli_runner import cli
 
 import tmrac
 import tmrac.fmu as tfmu
-from tmrac.examples import EXAMPLE1, EXAMPLE2, EXAMPLE3
+from tmrac import examples
+from tmrac.examples import EXAMPLE1, EXAMPLE2, EXAMPLE3, EXAMPLE4
 
 fmpy = pytest.importorskip("fmpy")
 from fmpy import extract, read_model_description  # noqa: E402
@@ -121,6 +124,61 @@ def example3_setup(**kw):
     return plant, tmrac.StateFeedbackTMRAC(ref, **opts), r
 
 
+def example4_setup(tube=True, **kw):
+    """Example 4 (SPEC §11), the controller with the basis as tmrac.examples builds it."""
+    p = EXAMPLE4
+    ref = tmrac.ReferenceModel(A=p["A_r"], B=p["B_r"])
+    opts = dict(
+        dt=p["dt"],
+        Q=p["Q"],
+        gamma_i=p["gamma_i"],
+        gamma_p=p["gamma_p"],
+        B=p["B"],
+        basis=examples.wing_rock_basis(),
+    )
+    if tube:
+        opts.update(tube=p["tube"], gamma_c=p["gamma_c"], eps=p["eps"])
+    else:
+        opts.update(tube=None)
+    opts.update(kw)
+    r, _ = examples.example4_reference()
+    return examples.wing_rock_plant(), tmrac.StateFeedbackTMRAC(ref, **opts), r
+
+
+# A basis of every kind of term for two states, and a plant of two inputs with its uncertainty.
+MIXED_BASIS = dict(
+    constant=True,
+    monomials=[([1, 0], [0, 1]), ([2, 1], [0, 0])],
+    rbf=([[0.5, -0.2], [-0.4, 0.3]], [0.7, 1.1]),
+)
+
+
+def mixed_setup(**kw):
+    basis = tmrac.Basis(**MIXED_BASIS)
+    W = 0.3 * np.cos(np.arange(2 * basis.size, dtype=float)).reshape(basis.size, 2)
+    plant = tmrac.NonlinearPlant(
+        A=[[0.0, 1.0], [-1.0, -0.5]],
+        B=[[1.2, 0.0], [0.3, 0.8]],
+        basis=basis,
+        W=W,
+        x0=[0.4, -0.2],
+    )
+    ref = tmrac.ReferenceModel(A=[[-2.0, 0.5], [0.0, -3.0]], B=[[2.0, 0.0], [0.0, 3.0]])
+    opts = dict(
+        dt=1e-3,
+        tube=([-0.4, -0.3], [0.4, 0.5]),
+        gamma_i=5.0,
+        gamma_p=0.2,
+        basis=basis,
+        B=[[1.0, 0.0], [0.0, 1.0]],
+    )
+    opts.update(kw)
+    n_steps = 3000
+    t = np.arange(n_steps) * 1e-3
+    r = np.stack([np.sin(2.0 * t), np.where(t < 1.5, 1.0, -0.5)], axis=1)
+    return plant, tmrac.StateFeedbackTMRAC(ref, **opts), r
+
+
 # --- driving an FMU ------------------------------------------------------------------------
 
 
@@ -203,11 +261,104 @@ class Plant:
         self.x = self.Phi @ self.x + self.G @ np.atleast_1d(u)
 
 
+class RK4Plant:
+    """x' = A x + B (u + W^T phi(x)) by classical RK4, ``substeps`` per step, in Python floats
+    in the operations' order of tmrac.NonlinearPlant (cpp/include/tmrac/nonlinear_plant.hpp,
+    phi as tmrac::StandardBasis evaluates it: x^a by a products, |x - c|^2 / (2 sigma^2) as
+    |x - c|^2 times 1 / (2 sigma sigma))."""
+
+    def __init__(self, plant):
+        self.A = np.asarray(plant.A, dtype=float).tolist()
+        self.B = np.asarray(plant.B, dtype=float).reshape(len(self.A), -1).tolist()
+        self.Wt = np.asarray(plant.W, dtype=float).reshape(-1, len(self.B[0])).T.tolist()
+        spec = plant.basis._spec
+        self.constant = bool(spec.constant)
+        self.terms = [
+            (list(map(int, a)), list(map(int, b)))
+            for a, b in zip(np.asarray(spec.powers), np.asarray(spec.abs_powers))
+        ]
+        sig = np.asarray(spec.sigmas, dtype=float)
+        self.rbf = [
+            (list(map(float, c)), 1.0 / (2.0 * (s * s)))
+            for c, s in zip(np.asarray(spec.centers), sig)
+        ]
+        self.sub = int(plant.substeps)
+        self.x = [float(v) for v in plant.x0]
+
+    @staticmethod
+    def _power(v, e):
+        out = 1.0
+        for _ in range(e):
+            out *= v
+        return out
+
+    def phi(self, x):
+        out = [1.0] if self.constant else []
+        for a, b in self.terms:
+            prod = 1.0
+            for xi, ai, bi in zip(x, a, b):
+                if ai:
+                    prod *= self._power(xi, ai)
+                if bi:
+                    prod *= self._power(abs(xi), bi)
+            out.append(prod)
+        for c, inv in self.rbf:
+            sq = 0.0
+            for xi, ci in zip(x, c):
+                sq += (xi - ci) * (xi - ci)
+            out.append(math.exp(-sq * inv))
+        return out
+
+    def f(self, x, w):
+        ph = self.phi(x)
+        drive = []
+        for wj, row in zip(w, self.Wt):
+            for wij, pi in zip(row, ph):
+                wj += wij * pi
+            drive.append(wj)
+        out = []
+        for Ai, Bi in zip(self.A, self.B):
+            v = 0.0
+            for aik, xk in zip(Ai, x):
+                v += aik * xk
+            for bij, dj in zip(Bi, drive):
+                v += bij * dj
+            out.append(v)
+        return out
+
+    def output(self):
+        return self.x
+
+    def advance(self, u):
+        w = [float(v) for v in np.atleast_1d(u)]
+        h = self.dt / self.sub
+        x = self.x
+        for _ in range(self.sub):
+            k1 = self.f(x, w)
+            k2 = self.f([xi + (0.5 * h) * ki for xi, ki in zip(x, k1)], w)
+            k3 = self.f([xi + (0.5 * h) * ki for xi, ki in zip(x, k2)], w)
+            k4 = self.f([xi + h * ki for xi, ki in zip(x, k3)], w)
+            x = [
+                xi + (h / 6.0) * (a + 2.0 * b + 2.0 * c + d)
+                for xi, a, b, c, d in zip(x, k1, k2, k3, k4)
+            ]
+        self.x = x
+
+
+def stepper(plant, dt):
+    """The plant stepped in Python: exact ZOH for a linear one, RK4 for a nonlinear one."""
+    if isinstance(plant, tmrac.NonlinearPlant):
+        pl = RK4Plant(plant)
+        pl.dt = dt
+        return pl
+    return Plant(plant, dt)
+
+
 def closed_loop(path, plant, r, n_steps, dt, H=None):
     """The loop of SPEC §5 with the FMU as the controller: at t_k set x_k (or y_k) and r_k,
     doStep(t_k, h), read u_k, advance the plant. Returns u and u_c, (N, m)."""
     s = Slave(path)
-    pl = Plant(plant, dt)
+    pl = stepper(plant, dt)
     m = np.shape(r)[-1] if np.ndim(r) == 2 else 1
     xs = [s.vr[n] for n in s.vr if n == "y" or n.startswith("x_")]
     rs = [R + j for j in range(m)]
@@ -313,6 +464,35 @@ def test_output_feedback_options_reproduce_simulate(tmp_path):
     check_against_simulate(tmp_path, plant, ctrl, r, 3.0, "output")
 
 
+@pytest.mark.parametrize("tube", [True, False], ids=["tube", "classical"])
+def test_example4_closed_loop_reproduces_simulate(tmp_path, tube):
+    plant, ctrl, r = example4_setup(tube=tube)
+    assert isinstance(ctrl, tmrac.MimoStateFeedbackTMRAC) and ctrl.inputs == 1
+    t_final = EXAMPLE4["t_final"] if tube else 7.0
+    r = r[: int(round(t_final / ctrl.dt)), None]  # (N, 1): one column per input
+    check_against_simulate(tmp_path, plant, ctrl, r, t_final, "example4")
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(),
+        dict(tube=None, sigma=0.05, theta_max=30.0),
+        dict(
+            nu=0.1,
+            dead_zone=0.001,
+            u_max=[4.0, 3.0],
+            objective=tmrac.Objective(R=[[2.0, 0.1], [0.1, 1.0]], R_rate=0.2, W=0.5),
+        ),
+    ],
+    ids=["tube", "classical-robust", "limits-objective"],
+)
+def test_basis_of_two_inputs_reproduces_simulate(tmp_path, options):
+    plant, ctrl, r = mixed_setup(**options)
+    assert ctrl.inputs == 2 and ctrl.basis_size == 5
+    check_against_simulate(tmp_path, plant, ctrl, r, 3.0, "mixed")
+
+
 # --- fmpy.simulate_fmu, open loop ----------------------------------------------------------
 
 
@@ -382,6 +562,42 @@ def test_model_description_variables(tmp_path):
             "resources/tmrac_fmu.txt",
         }
         assert zf.read("binaries/linux64/tmrac_fmu.so") == open(BINARY, "rb").read()
+
+
+def test_basis_model_description(tmp_path):
+    _, ctrl, _ = example4_setup()
+    path = export(ctrl, tmp_path / "wing_rock.fmu")
+    assert validate_fmu(path) == []
+    md = read_model_description(path)
+    io = [(v.name, v.causality) for v in md.modelVariables if v.causality in ("input", "output")]
+    assert io == [
+        ("x_1", "input"),
+        ("x_2", "input"),
+        ("r", "input"),
+        ("tube_lower", "input"),
+        ("tube_upper", "input"),
+        ("u", "output"),
+        ("u_c", "output"),
+        ("status", "output"),
+    ]
+    params = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+    # Gains of n + p + m = 2 + 6 + 1 rows; the basis itself is fixed (resources only).
+    assert float(params["gamma_i[9,9]"].start) == 10.0 and "gamma_i[10,10]" not in params
+    assert float(params["gamma_p[9,9]"].start) == 0.5
+    assert not any("basis" in name for name in params)
+    assert "basis of 6 functions" in md.description
+    with zipfile.ZipFile(path) as zf:
+        config = zf.read("resources/tmrac_fmu.txt").decode()
+    arrays = {
+        line.split()[1]: line.split()[3:] for line in config.splitlines() if line[:6] == "array "
+    }
+    assert arrays["basis"] == ["1.0", "5.0", "0.0"]
+    powers = np.array(arrays["basis_powers"], dtype=float).reshape(5, 2)
+    abs_powers = np.array(arrays["basis_abs_powers"], dtype=float).reshape(5, 2)
+    assert [(list(a), list(b)) for a, b in zip(powers, abs_powers)] == [
+        (list(a), list(b)) for a, b in examples.WING_ROCK_MONOMIALS
+    ]
+    assert "basis_centers" not in arrays
 
 
 def test_single_input_names_and_classical_has_no_band_inputs(tmp_path):
@@ -569,6 +785,107 @@ def test_mimo_fmu_state(tmp_path):
     first = run(200, 200)
     s.fmu.setFMUstate(s.fmu.deSerializeFMUstate(s.fmu.serializeFMUstate(state)))
     assert run(200, 200) == first
+    s.close()
+
+
+def drive_wing_rock(s, k0, n, dt=1e-3):
+    out = []
+    for k in range(k0, k0 + n):
+        s.fmu.setReal([X, X + 1], [0.5 * np.cos(0.01 * k), -0.3 * np.sin(0.013 * k)])
+        s.fmu.setReal([R], [1.0 if k > 100 else 0.0])
+        s.fmu.doStep(k * dt, dt)
+        out.append(s.fmu.getReal([U, UC]))
+    return out
+
+
+def test_basis_fmu_state_and_reset(tmp_path):
+    _, ctrl, _ = example4_setup()
+    path = export(ctrl, tmp_path / "a.fmu")
+    s = Slave(path)
+    first = drive_wing_rock(s, 0, 300)
+    state = s.fmu.getFMUstate()
+    later = drive_wing_rock(s, 300, 300)
+    s.fmu.setFMUstate(state)
+    assert drive_wing_rock(s, 300, 300) == later  # bit for bit
+    data = s.fmu.serializeFMUstate(state)
+    s.fmu.freeFMUstate(state)
+    other = Slave(path)
+    restored = other.fmu.deSerializeFMUstate(data)
+    other.fmu.setFMUstate(restored)
+    assert drive_wing_rock(other, 300, 300) == later
+    other.fmu.freeFMUstate(restored)
+    # The same controller stepped in Python: the FMU's u from the same inputs.
+    ctrl.reset()
+    for k, (u, uc) in enumerate(first):
+        x = [0.5 * np.cos(0.01 * k), -0.3 * np.sin(0.013 * k)]
+        assert ctrl.step(x, 1.0 if k > 100 else 0.0) == u and ctrl.uc[0] == uc
+    # A state of the controller without the basis (fewer gain rows) is refused.
+    _, linear, _ = example4_setup(basis=None)
+    third = Slave(export(linear, tmp_path / "b.fmu"))
+    with pytest.raises(FMICallException):
+        third.fmu.setFMUstate(third.fmu.deSerializeFMUstate(data))
+    assert any("another kind or size" in msg for _, _, msg in third.messages)
+    # fmi2Reset: from the start again, the same steps.
+    s.fmu.reset()
+    s.start()
+    assert s.fmu.getReal([U]) == [0.0]
+    assert drive_wing_rock(s, 0, 300) == first
+    for x in (s, other, third):
+        x.close()
+
+
+def _with_config(tmp_path, path, edit):
+    """A copy of the FMU at path with its resources/tmrac_fmu.txt passed through edit."""
+    out = tmp_path / ("edited_" + os.path.basename(path))
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "resources/tmrac_fmu.txt":
+                data = edit(data.decode()).encode()
+            dst.writestr(info, data)
+    return str(out)
+
+
+def _set_array(name, values):
+    def edit(text):
+        lines = [line for line in text.splitlines() if not line.startswith(f"array {name} ")]
+        lines.append(f"array {name} {len(values)} " + " ".join(map(repr, values)))
+        return "\n".join(lines) + "\n"
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    "name, values, why",
+    [
+        ("basis_powers", [1.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, -3.0, 0.0], "basis.monomials"),
+        ("basis_abs_powers", [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.5, 0.0], "integers"),
+        ("basis_powers", [1.0, 0.0], "basis_powers has 2 entries, expected 10"),
+        ("basis", [1.0, 5.0], "expected 3"),
+        ("basis_sigmas", [-1.0], "basis_sigmas has 1 entries, expected 0"),
+    ],
+)
+def test_bad_basis_fields_are_named(tmp_path, name, values, why):
+    _, ctrl, _ = example4_setup()
+    path = _with_config(tmp_path, export(ctrl, tmp_path / "a.fmu"), _set_array(name, values))
+    s = Slave(path, start=False)
+    s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        s.fmu.exitInitializationMode()
+    assert any(st == 3 and why in msg for st, _, msg in s.messages), s.messages
+    s.close()
+
+
+def test_bad_rbf_width_is_named(tmp_path):
+    _, ctrl, _ = mixed_setup()
+    edit = _set_array("basis_sigmas", [0.7, 0.0])
+    s = Slave(_with_config(tmp_path, export(ctrl, tmp_path / "m.fmu"), edit), start=False)
+    s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        s.fmu.exitInitializationMode()
+    assert any(st == 3 and "basis.rbf" in msg for st, _, msg in s.messages), s.messages
     s.close()
 
 

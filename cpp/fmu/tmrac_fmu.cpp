@@ -22,6 +22,7 @@
 #include <sstream>
 #include <string>
 #include <system_error>
+#include <tuple>
 #include <vector>
 
 #include "fmi2_abi.h"
@@ -29,7 +30,8 @@
 
 namespace {
 
-constexpr int kFormatVersion = 1;
+// 2 added the basis (version 1 files, without one, read the same).
+constexpr int kFormatVersion = 2;
 constexpr const char* kConfigFile = "tmrac_fmu.txt";
 
 constexpr fmi2ValueReference kStatusVr = 1;
@@ -91,9 +93,10 @@ std::string parse_config(std::istream& in, Config& cfg) {
       if (word != "tmrac-fmu" || !(ls >> version)) {
         return where + "not a tmrac FMU configuration (expected 'tmrac-fmu <version>')";
       }
-      if (version != kFormatVersion) {
-        return where + "format version " + std::to_string(version) + ", this FMU binary reads " +
-               std::to_string(kFormatVersion) + " (export it again with this tmrac)";
+      if (version < 1 || version > kFormatVersion) {
+        return where + "format version " + std::to_string(version) +
+               ", this FMU binary reads 1 to " + std::to_string(kFormatVersion) +
+               " (export it again with this tmrac)";
       }
       header = true;
       continue;
@@ -313,10 +316,45 @@ struct Instance {
     p.u_pref_nearest_zero = integer("u_pref_nearest_zero", 0);
     p.u_pref = ptr("u_pref");
     p.u_bound = num("u_bound", p.u_bound);
+    // The basis: "basis" holds (constant, monomials, rbfs), the exponents are integers.
+    std::vector<int> powers, abs_powers;
+    if (const auto* b = cfg.find("basis")) {
+      if (b->size() != 3) {
+        return error(std::string(kConfigFile) + ": array basis has " + std::to_string(b->size()) +
+                     " entries, expected 3 (constant, monomials, rbfs)");
+      }
+      for (double v : *b) {
+        if (!(v >= 0.0 && v <= 1e6 && v == std::floor(v))) {
+          return error(std::string(kConfigFile) +
+                       ": array basis: counts must be integers in "
+                       "0..10^6, got " +
+                       ::num(v));
+        }
+      }
+      p.basis.constant = static_cast<int>((*b)[0]);
+      p.basis.monomials = static_cast<int>((*b)[1]);
+      p.basis.rbfs = static_cast<int>((*b)[2]);
+      for (const auto& [key, out, field] :
+           {std::tuple{"basis_powers", &powers, &p.basis.powers},
+            std::tuple{"basis_abs_powers", &abs_powers, &p.basis.abs_powers}}) {
+        const auto* a = cfg.find(key);
+        if (a == nullptr) continue;
+        for (double v : *a) {
+          if (!(std::abs(v) <= 1e6 && v == std::floor(v))) {
+            return error(std::string(kConfigFile) + ": array " + key +
+                         ": exponents must be integers, got " + ::num(v));
+          }
+          out->push_back(static_cast<int>(v));
+        }
+        *field = out->data();
+      }
+      p.basis.centers = ptr("basis_centers"), p.basis.sigmas = ptr("basis_sigmas");
+    }
+    const int q = (p.basis.constant ? 1 : 0) + p.basis.monomials + p.basis.rbfs;
     // Sizes the C API reads blindly: checked here, by name.
     const int np = cfg.kind == TMRAC_OUTPUT_FEEDBACK
                        ? 2 * cfg.n
-                       : (cfg.kind == TMRAC_STATE_FEEDBACK ? cfg.n + 1 : cfg.n + cfg.m);
+                       : (cfg.kind == TMRAC_STATE_FEEDBACK ? cfg.n + 1 : cfg.n + q + cfg.m);
     const int n = cfg.n, m = cfg.m, nr = cfg.nr;
     const struct {
       const char* key;
@@ -338,7 +376,11 @@ struct Instance {
                  {"R", m * m},
                  {"R_rate", m * m},
                  {"W", m * m},
-                 {"u_pref", m}};
+                 {"u_pref", m},
+                 {"basis_powers", static_cast<long>(p.basis.monomials) * n},
+                 {"basis_abs_powers", static_cast<long>(p.basis.monomials) * n},
+                 {"basis_centers", static_cast<long>(p.basis.rbfs) * n},
+                 {"basis_sigmas", p.basis.rbfs}};
     for (const auto& s : sizes) {
       const auto* a = cfg.find(s.key);
       if (a && static_cast<long>(a->size()) != s.size) {

@@ -30,9 +30,16 @@ Variables (value references in parentheses, ``i``, ``j`` from 0):
   built and validated; a bad value is ``fmi2Error`` naming it): ``gamma_c``, ``eps``,
   ``gamma_i[i,j]``, ``gamma_p[i,j]``, the robust terms ``sigma``, ``sigma0``, ``M0``, ``nu``,
   ``dead_zone``, ``theta_max`` and ``u_max`` (when finite), ``hedge``, ``parametrization``;
-  one input also ``theta_c0`` and the objective's ``R_rate``, ``W``, ``u_bound`` (when
-  finite). Everything else (reference model, ``Q``, ``B``, ``dt``, signs, initial states) is
-  fixed by the export.
+  the single-input classes (not the MIMO one, which a basis uses) also ``theta_c0`` and the
+  objective's ``R_rate``, ``W``, ``u_bound`` (when
+  finite). Everything else (reference model, ``Q``, ``B``, ``dt``, signs, initial states, a
+  basis :math:`\phi(x)`) is fixed by the export.
+
+Any controller exports: state feedback (one input or ``m``), output feedback, with any tube,
+robust options and objective, and a state-feedback controller with a basis (SPEC §11,
+:class:`tmrac.Basis`: the regressor :math:`[x; \phi(x); r]`, gains of ``n + p + m`` rows),
+whose variables are those of state feedback (``x_1 … x_n``, ``r`` or ``r_1 … r_m``, the band;
+``u``, ``u_c``, ``status``).
 
 ``fmi2Reset``, ``fmi2GetFMUstate`` / ``fmi2SetFMUstate`` and their serialisation (from
 ``fmi2ExitInitializationMode`` on: the controller's adapted state, the inputs, outputs and
@@ -40,12 +47,14 @@ time) are supported. The FMU starts from the controller's initial state (as afte
 ``ctrl.reset()``), not from the state a stepped controller has reached.
 
 The configuration ``resources/tmrac_fmu.txt`` is plain text, one entry per line (``#``
-starts a comment): ``tmrac-fmu 1`` (the format's version), ``guid``, ``kind`` (``state``,
-``output`` or ``mimo``), ``sizes n m nr``, then ``array NAME COUNT VALUES…`` (numbers as
-Python's ``repr`` writes them, matrices row-major: the fields of the C API's
-``tmrac_parameters``, ``cpp/include/tmrac/tmrac.h``, plus the start values ``start_x``,
-``start_r``) and ``param TYPE VR ARRAY INDEX`` (the parameter with value reference ``VR`` is
-entry ``INDEX`` of ``ARRAY``).
+starts a comment): ``tmrac-fmu 2`` (the format's version; 2 added the basis), ``guid``,
+``kind`` (``state``, ``output`` or ``mimo``), ``sizes n m nr``, then ``array NAME COUNT
+VALUES…`` (numbers as Python's ``repr`` writes them, matrices row-major: the fields of the C
+API's ``tmrac_parameters``, ``cpp/include/tmrac/tmrac.h``, plus the start values
+``start_x``, ``start_r``; a basis as ``basis`` = (constant, monomials, rbfs),
+``basis_powers`` and ``basis_abs_powers`` (monomials × n integers), ``basis_centers``
+(rbfs × n), ``basis_sigmas``) and ``param TYPE VR ARRAY INDEX`` (the parameter with value
+reference ``VR`` is entry ``INDEX`` of ``ARRAY``).
 """
 
 from __future__ import annotations
@@ -63,8 +72,8 @@ from ._version import __version__
 
 __all__ = ["export", "binary_path", "FORMAT_VERSION"]
 
-#: The version of resources/tmrac_fmu.txt (the binary refuses another).
-FORMAT_VERSION = 1
+#: The version of resources/tmrac_fmu.txt (the binary reads this one and earlier ones).
+FORMAT_VERSION = 2
 MODEL_IDENTIFIER = "tmrac_fmu"
 CONFIG_NAME = "tmrac_fmu.txt"
 
@@ -144,10 +153,8 @@ def _collect(ctrl):
     controller itself was built from (tmrac._params)."""
     kind = _kind(ctrl)
     config = ctrl._config
-    if config.get("basis") is not None:
-        raise InvalidParameterError(
-            "ctrl", "a controller with a nonlinear basis (SPEC §11) cannot be exported yet"
-        )
+    basis = config.get("basis")
+    q = 0 if basis is None else int(basis.size)  # only the MIMO class takes a basis
     ref = ctrl.reference
     A_r = np.asarray(ref.A, dtype=float)
     nr = A_r.shape[0]
@@ -155,14 +162,14 @@ def _collect(ctrl):
     w.array("A_r", A_r)
     if kind == "mimo":
         n, m = int(ctrl.order), int(ctrl.inputs)
-        p = _params.mimo_parameters(config, n, m)
+        p = _params.mimo_parameters(config, n, m, q)
         B_r = np.asarray(ref.B, dtype=float).reshape(nr, m)
     else:
         n, m = int(ctrl.order), 1
         sizes = dict(n=n, m=n + 1, nr=n) if kind == "state" else dict(n=n, m=2 * n, nr=nr)
         p = _params.core_parameters(kind, config, **sizes)
         B_r = np.asarray(ref.b, dtype=float).reshape(nr, 1)
-    np_ = n + m if kind == "mimo" else (n + 1 if kind == "state" else 2 * n)
+    np_ = n + q + m if kind == "mimo" else (n + 1 if kind == "state" else 2 * n)
     w.array("B_r", B_r)
     if kind == "output":
         w.array("c_r", np.asarray(ref.c, dtype=float))
@@ -240,6 +247,19 @@ def _collect(ctrl):
     if u_pref.size:
         w.array("u_pref", u_pref)
     w.array("u_bound", [obj.u_bound])
+    if basis is not None:
+        # Fixed by the export (not FMI parameters): the basis sets what the rows of Θ mean.
+        spec = basis._for(n)
+        powers = np.asarray(spec.powers, dtype=float).reshape(-1, n)
+        abs_powers = np.asarray(spec.abs_powers, dtype=float).reshape(-1, n)
+        centers = np.asarray(spec.centers, dtype=float).reshape(-1, n)
+        w.array("basis", [float(spec.constant), powers.shape[0], centers.shape[0]])
+        if powers.size:
+            w.array("basis_powers", powers)
+            w.array("basis_abs_powers", abs_powers)
+        if centers.size:
+            w.array("basis_centers", centers)
+            w.array("basis_sigmas", np.asarray(spec.sigmas, dtype=float))
     nx = 1 if kind == "output" else n
     w.array("start_x", np.zeros(nx))
     w.array("start_r", np.zeros(m))
@@ -272,7 +292,7 @@ def _collect(ctrl):
         w.param("Real", "W", "W", 0, "objective: weight on (u_c - u_pref)^2")
         if np.isfinite(obj.u_bound):
             w.param("Real", "u_bound", "u_bound", 0, "objective: |u| <= u_bound where possible")
-    return kind, n, m, nr, tube, w
+    return kind, n, m, nr, tube, w, q
 
 
 def _names(base, count):
@@ -397,8 +417,8 @@ def export(ctrl, path, *, name=None, description=None, binary=None) -> str:
     Parameters
     ----------
     ctrl : StateFeedbackTMRAC, OutputFeedbackTMRAC or MimoStateFeedbackTMRAC
-        The configured controller (any tube, robust options and objective); the FMU starts
-        from its initial state.
+        The configured controller (any tube, robust options, objective and basis); the FMU
+        starts from its initial state.
     path : str or os.PathLike
         The ``.fmu`` file to write.
     name : str, optional
@@ -411,9 +431,9 @@ def export(ctrl, path, *, name=None, description=None, binary=None) -> str:
     Raises
     ------
     InvalidParameterError
-        If the controller cannot be exported (a nonlinear basis), or the binary is missing.
+        If ``ctrl`` is not a tmrac controller, or the binary is missing.
     """
-    kind, n, m, nr, tube, w = _collect(ctrl)
+    kind, n, m, nr, tube, w, q = _collect(ctrl)
     binary = binary_path() if binary is None else os.fspath(binary)
     if not os.path.isfile(binary):
         raise InvalidParameterError(
@@ -425,6 +445,7 @@ def export(ctrl, path, *, name=None, description=None, binary=None) -> str:
     description = description or (
         f"Tube MRAC, {kinds[kind]}, order {n}"
         + (f", {m} inputs" if kind == "mimo" else "")
+        + (f", basis of {q} functions" if q else "")
         + (", tube" if tube else ", classical MRAC")
         + f", h = {_num(w.arrays['dt'][0])} s (tmrac {__version__})"
     )
