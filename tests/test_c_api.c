@@ -341,6 +341,8 @@ static void test_basis_errors(void) {
   example4(&p, gi, gp, 1);
   p.basis.rbfs = -2;
   CHECK(tmrac_create(&p, &c) == TMRAC_ERROR_INVALID_PARAMETER && names("basis.rbfs"));
+  p.basis.rbfs = 2000000; /* past 10^6: refused before any array is read */
+  CHECK(tmrac_create(&p, &c) == TMRAC_ERROR_INVALID_PARAMETER && names("basis.rbfs"));
   example4(&p, gi, gp, 1);
   p.basis.rbfs = 1, p.basis.sigmas = sigma;
   CHECK(tmrac_create(&p, &c) == TMRAC_ERROR_INVALID_PARAMETER && names("basis.centers"));

@@ -103,10 +103,16 @@ bool has_basis(const tmrac_basis& b) {
          b.rbfs != 0 || b.centers != nullptr || b.sigmas != nullptr;
 }
 
-//! A count of basis rows: >= 0, and its arrays given exactly when it is positive.
+//! The most rows of each kind of basis term: the regressor's size stays an int.
+constexpr int kMaxBasisRows = 1000000;
+
+//! A count of basis rows: in 0..kMaxBasisRows, its arrays given exactly when it is positive.
 void check_rows(int count, const char* name, const void* a, const char* a_name, bool a_required,
                 const void* b = nullptr, const char* b_name = nullptr) {
-  if (count < 0) invalid(name, "must be >= 0, got " + std::to_string(count));
+  if (count < 0 || count > kMaxBasisRows) {
+    invalid(name,
+            "must be in 0.." + std::to_string(kMaxBasisRows) + ", got " + std::to_string(count));
+  }
   if (count == 0) {
     for (const auto& [arr, arr_name] : {std::pair{a, a_name}, std::pair{b, b_name}}) {
       if (arr != nullptr) invalid(arr_name, std::string("given, but ") + name + " is 0");

@@ -68,15 +68,15 @@ typedef enum tmrac_step_status {
  * exp(-|x - c_j|^2 / (2 sigma_j^2)) (j < rbfs, c_j row j of centers). Every field zero or NULL
  * (as tmrac_parameters_init leaves it): no basis. Only for TMRAC_MIMO_STATE_FEEDBACK (any
  * m >= 1, m = 1 included). Errors name the field: basis (another kind), basis.monomials (a
- * negative count, exponents outside 0..64), basis.powers, basis.abs_powers, basis.centers,
- * basis.sigmas (NULL where required, or given with a zero count), basis.rbfs (a negative
- * count), basis.rbf (non-finite centres, widths not > 0). */
+ * count outside 0..10^6, exponents outside 0..64), basis.powers, basis.abs_powers,
+ * basis.centers, basis.sigmas (NULL where required, or given with a zero count), basis.rbfs
+ * (a count outside 0..10^6), basis.rbf (non-finite centres, widths not > 0). */
 typedef struct tmrac_basis {
   int constant; /* nonzero: phi starts with the constant 1 */
-  int monomials; /* rows of powers and abs_powers, >= 0 */
+  int monomials; /* rows of powers and abs_powers, 0..10^6 */
   const int* powers; /* monomials x n exponents in 0..64 (required when monomials > 0) */
   const int* abs_powers; /* monomials x n exponents in 0..64 of |x_i|; NULL: zero */
-  int rbfs; /* Gaussian radial basis functions, >= 0 */
+  int rbfs; /* Gaussian radial basis functions, 0..10^6 */
   const double* centers; /* rbfs x n (required when rbfs > 0) */
   const double* sigmas; /* rbfs widths, finite and > 0 (required when rbfs > 0) */
 } tmrac_basis;
