@@ -5,67 +5,16 @@
 // classical MRAC, lower > upper, a NULL argument: their messages) included.
 //
 // c_api.cpp is compiled into this translation unit, with EIGEN_RUNTIME_NO_MALLOC and the
-// recording eigen_assert below (as the no-malloc programs of cpp/tests are built), so every
+// recording eigen_assert of no_malloc_guard.hpp (as the no-malloc programs of cpp/tests are built), so every
 // Eigen allocation the controllers' templates make through the C API is caught; operator new
 // is counted for allocations that bypass Eigen.
-#ifndef EIGEN_RUNTIME_NO_MALLOC
-#error "test_c_api_no_malloc.cpp must be compiled with EIGEN_RUNTIME_NO_MALLOC"
-#endif
-
-#include <cstddef>
-#include <cstdlib>
-#include <new>
-
-namespace nm {
-void eigen_assert_failed(const char* expr) noexcept;
-}
-// Record a forbidden allocation instead of aborting (and in every build type: NDEBUG would
-// compile eigen_assert away).
-#define eigen_assert(x) ((x) ? static_cast<void>(0) : ::nm::eigen_assert_failed(#x))
+#include "../cpp/tests/no_malloc_guard.hpp"  // first: it configures Eigen
 
 #include <cmath>
 #include <cstdio>
 #include <vector>
 
 #include "../cpp/src/c_api.cpp"  // NOLINT: the C API itself, under the guard
-
-namespace nm {
-
-int eigen_failures = 0;
-bool counting_new = false;
-long new_calls = 0;
-
-void eigen_assert_failed(const char*) noexcept { ++eigen_failures; }
-
-void begin() {
-  eigen_failures = 0;
-  new_calls = 0;
-  counting_new = true;
-  Eigen::internal::set_is_malloc_allowed(false);
-}
-
-void end() {
-  Eigen::internal::set_is_malloc_allowed(true);
-  counting_new = false;
-}
-
-}  // namespace nm
-
-// (GCC 12 flags the replacement pair malloc/free as mismatched; it is the standard one.)
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-void* operator new(std::size_t size) {
-  if (nm::counting_new) ++nm::new_calls;
-  if (void* p = std::malloc(size != 0 ? size : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
 
 namespace {
 

@@ -432,3 +432,69 @@ def test_robust_keys_reach_the_controller():
     assert np.max(np.abs(res.u)) == pytest.approx(3.5)  # the limit was active
     err = error_of(text.replace("hedge = false", "hedge = 1"))
     assert err.key == "controller.hedge"
+
+
+# --- [basis] (SPEC §11) ---------------------------------------------------------------------------
+
+
+def test_wing_rock_file_is_example4_first_10_s():
+    """examples/configs/wing_rock.toml: Example 4's plant, controller and basis (its W
+    written to round-trip), so the run equals the library's own objects bit for bit."""
+    from tmrac import examples
+
+    cfg = load_config(os.path.join(CONFIGS, "wing_rock.toml"))
+    assert isinstance(cfg.plant, tmrac.NonlinearPlant)
+    np.testing.assert_array_equal(np.ravel(cfg.plant.W), examples.wing_rock_weights())
+    res = cfg.simulate()
+    t = np.arange(10_000) * 1e-3
+    direct = tmrac.simulate(
+        examples.wing_rock_plant(),
+        examples._example4_controller(1e-3),
+        r=np.where(t >= 5.0, 1.0, 0.0),
+        t_final=10.0,
+    )
+    for name in ("x", "xr", "u", "uc", "theta", "theta_c", "phi"):
+        np.testing.assert_array_equal(getattr(res, name), getattr(direct, name), err_msg=name)
+    # The basis does its work: the rms tracking error is smaller than without it.
+    linear = tmrac.simulate(
+        examples.wing_rock_plant(),
+        examples._example4_controller(1e-3, basis=False),
+        r=np.where(t >= 5.0, 1.0, 0.0),
+        t_final=10.0,
+    )
+    rms = lambda r: float(np.sqrt(np.mean(r.e[5000:] ** 2)))  # noqa: E731
+    assert rms(res) < 0.8 * rms(linear)  # 0.097 vs 0.142 measured
+
+
+WING = open(os.path.join(CONFIGS, "wing_rock.toml"), encoding="utf-8").read()
+
+
+@pytest.mark.parametrize(
+    "edit, key, message",
+    [
+        (lambda t: t.replace("[[3, 0], [0, 0]]", "[[-3, 0], [0, 0]]"), "basis.monomials", ">= 0"),
+        (lambda t: t.replace("[[3, 0], [0, 0]]", "[[3, 0]]"), "basis.monomials", "[4]"),
+        (lambda t: t.replace("constant = true", "constant = 1"), "basis.constant", "true or false"),
+        (lambda t: t.replace("constant = true", "constnt = true"), "basis.constnt", "constant"),
+        (lambda t: t + "\n[basis.rbf]\ncenters = [[0.0, 0.0]]\n", "basis.rbf", "sigmas"),
+        (
+            lambda t: t.replace("[basis]", "[basis]\nrbf = {centers = [[0.0]], sigmas = [1.0]}"),
+            "basis.rbf",
+            "centers must be (p, 2)",
+        ),
+        (lambda t: t.replace("[basis]\nconstant = true", "[basis]"), "plant.W", "(5, 1)"),
+        (lambda t: t[: t.index("[basis]")] + t[t.index("[run]") :], "plant.W", "[basis]"),
+    ],
+)
+def test_basis_table_errors_name_the_key(edit, key, message):
+    with pytest.raises(ConfigError) as info:
+        parse_config(edit(WING))
+    text = str(info.value)
+    assert text.startswith(key), text
+    assert message in text, text
+
+
+def test_basis_table_is_for_state_feedback_only():
+    text = open(os.path.join(CONFIGS, "example2.toml"), encoding="utf-8").read()
+    with pytest.raises(ConfigError, match=r"^basis.*only for kind = 'state'"):
+        parse_config(text + "\n[basis]\nconstant = true\n")

@@ -975,6 +975,15 @@ def test_cli_export_fmu(tmp_path, monkeypatch):
     assert open(out, "rb").read() == open(export(cfg.controller(), tmp_path / "b.fmu"), "rb").read()
     proc = cli("export-fmu", os.path.join(CONFIGS, "example3.toml"), "-o", tmp_path / "e3.fmu")
     assert proc.returncode == 0, proc.stderr
+    # A controller with a basis ([basis] table): the FMU of the config's controller.
+    wing = os.path.join(CONFIGS, "wing_rock.toml")
+    proc = cli("export-fmu", wing, "-o", tmp_path / "wr.fmu")
+    assert proc.returncode == 0, proc.stderr
+    assert validate_fmu(str(tmp_path / "wr.fmu")) == []
+    ctrl = tmrac.config.load_config(wing).controller()
+    assert ctrl.basis_size == 6
+    exported = open(export(ctrl, tmp_path / "wr2.fmu"), "rb").read()
+    assert open(tmp_path / "wr.fmu", "rb").read() == exported
     bad = tmp_path / "bad.toml"
     bad.write_text("[plant]\nA = [[1.0]]\n")
     proc = cli("export-fmu", bad, "-o", tmp_path / "bad.fmu")

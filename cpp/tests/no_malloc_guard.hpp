@@ -1,6 +1,6 @@
 // The allocation guard of the no-malloc tests: Eigen's allocations (EIGEN_RUNTIME_NO_MALLOC)
 // and operator new are counted between nm::begin() and nm::end(). Include it first, in one
-// translation unit per program (it defines doctest's main and replaces operator new).
+// translation unit per program (it replaces operator new).
 #pragma once
 
 #ifndef EIGEN_RUNTIME_NO_MALLOC
@@ -20,9 +20,6 @@ void eigen_assert_failed(const char* expr, const char* file, int line) noexcept;
 // type and failures are counted.
 #define eigen_assert(x) \
   ((x) ? static_cast<void>(0) : ::nm::eigen_assert_failed(#x, __FILE__, __LINE__))
-
-#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
-#include <doctest/doctest.h>
 
 #include <Eigen/Core>
 
@@ -84,7 +81,7 @@ void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 #pragma GCC diagnostic pop
 #endif
 
-//! Inside a test case, after nm::end(): neither Eigen nor operator new allocated.
+//! Inside a doctest case, after nm::end(): neither Eigen nor operator new allocated.
 #define CHECK_NO_ALLOCATION()                           \
   do {                                                  \
     INFO("last Eigen assertion: " << nm::last_failure); \

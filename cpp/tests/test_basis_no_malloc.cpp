@@ -3,7 +3,10 @@
 // StandardBasis, monomials and RBFs, one and two inputs), NonlinearPlant::advance (RK4), and a
 // step refused for a non-finite phi(x).
 // Built with EIGEN_RUNTIME_NO_MALLOC as its own program.
-#include "no_malloc_guard.hpp"  // first: it configures Eigen and doctest
+#include "no_malloc_guard.hpp"  // first: it configures Eigen
+
+#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
+#include <doctest/doctest.h>
 
 #include <cmath>
 #include <limits>

@@ -1,6 +1,9 @@
 // The real-time path (step, advance, reset, set_band) must not allocate.
 // Built with EIGEN_RUNTIME_NO_MALLOC (CMakeLists.txt) as its own program.
-#include "no_malloc_guard.hpp"  // first: it configures Eigen and doctest
+#include "no_malloc_guard.hpp"  // first: it configures Eigen
+
+#define DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN
+#include <doctest/doctest.h>
 
 #include <algorithm>
 #include <cmath>

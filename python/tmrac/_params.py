@@ -12,7 +12,6 @@ judges the values (signs of gains, SPD, Hurwitz, ranges, ``sign`` = ±1, ...).
 from __future__ import annotations
 
 import difflib
-
 import inspect
 from dataclasses import dataclass
 

@@ -19,6 +19,9 @@ A file looks like this (every table is described in :func:`parse_config`)::
     [objective]          # optional (SPEC §10): what u_c minimises; default the paper's u²
     W = 30.0
     u_pref = "nearest_zero"
+    [basis]              # optional (SPEC §11, state feedback): omega = [x; phi(x); r]
+    constant = true
+    monomials = [[[0, 1], [1, 0]]]   # [powers, abs_powers] per term: here |x1| x2
 
 A plant with ``m`` inputs (SPEC §9, state feedback) gives ``B`` (n x m) in place of ``b``:
 ``[plant] B`` is the true ``B Λ``, ``[reference] B`` is ``B_r``, ``[controller]
@@ -489,11 +492,12 @@ def _signal(reader, path, value):
 
 # --- the config ---------------------------------------------------------------------------------
 
-_PLANT_KEYS = ("A", "b", "B", "c", "x0", "num", "den")
+_PLANT_KEYS = ("A", "b", "B", "c", "x0", "num", "den", "W")
+_BASIS_KEYS = ("constant", "monomials", "rbf")
 _REFERENCE_KEYS = ("A", "b", "B", "c", "num", "den")
 _RUN_KEYS = ("t_final", "r", "d", "record_every", "max_abs", "allow_nonminimum_phase")
 _SWEEP_KEYS = ("parameter", "values", "n_threads", "chunk", "signals")
-_TABLES = ("plant", "reference", "controller", "run", "objective", "sweep")
+_TABLES = ("plant", "reference", "controller", "run", "objective", "basis", "sweep")
 
 
 def _controller_keys(kind):
@@ -720,6 +724,12 @@ def parse_config(text, source="<string>") -> Config:
         array of ``m`` numbers, or ``"nearest_zero"``: the rule ``clamp(-r, band)``),
         ``u_bound`` (a number, ``inf`` for none). Omitted: ``Objective()``, the paper's
         ``u²``. The classical run of ``tmrac compare`` gets it too (it has no ``u_c``).
+    ``[basis]`` (optional; SPEC §11, state feedback)
+        The controller's basis ``phi(x)`` (:class:`tmrac.Basis`): ``constant``
+        (bool), ``monomials`` (an array of ``[powers, abs_powers]`` pairs, ``n`` integers
+        each), ``rbf`` (a table ``{centers = [[...], ...], sigmas = [...]}``). With it,
+        ``[plant] W`` (``p`` numbers for one input, else a p x m matrix) makes the plant
+        :class:`tmrac.NonlinearPlant` ``x' = A x + B (u + W^T phi(x))`` of the same basis.
     ``[sweep]`` (optional)
         ``parameter`` (a controller key, or an objective key as ``"objective.W"``),
         ``values`` (an array of values for it);
@@ -750,6 +760,7 @@ def parse_config(text, source="<string>") -> Config:
     run_t = rd.table(data, ("run",))
     sweep_t = rd.table(data, ("sweep",), required=False)
     objective_t = rd.table(data, ("objective",), required=False)
+    basis_t = rd.table(data, ("basis",), required=False)
 
     # The kind decides which controller keys exist, so it comes before the key check.
     kind = rd.string(
@@ -767,10 +778,18 @@ def parse_config(text, source="<string>") -> Config:
         rd.check_keys(("objective",), objective_t, _params.objective_keys())
     if sweep_t is not None:
         rd.check_keys(("sweep",), sweep_t, _SWEEP_KEYS)
+    basis = None
+    if basis_t is not None:
+        if kind != "state":
+            raise rd.error(("basis",), f"only for kind = 'state', this is {kind!r}")
+        rd.check_keys(("basis",), basis_t, _BASIS_KEYS)
+        basis = _basis(rd, basis_t)
 
-    plant = _model(rd, "plant", plant_t, kind)
+    plant = _model(rd, "plant", plant_t, kind, basis)
     reference = _model(rd, "reference", reference_t, kind)
     params, tube = _controller(rd, ctrl_t, kind, plant, reference)
+    if basis is not None:
+        params["basis"] = basis
     if objective_t is not None:
         params["objective"] = _objective(rd, objective_t)
     run = _run(rd, run_t, params["dt"])
@@ -809,9 +828,47 @@ def parse_config(text, source="<string>") -> Config:
     return cfg
 
 
-def _model(rd, section, table, kind):
-    """The plant or the reference model, from state space or a transfer function."""
+def _basis(rd, t):
+    """The ``[basis]`` table as a :class:`tmrac.Basis` (SPEC §11)."""
+    from .basis import Basis
+
+    constant = rd.boolean(("basis", "constant"), t["constant"]) if "constant" in t else False
+    monomials = []
+    for k, term in enumerate(t.get("monomials", [])):
+        if not (isinstance(term, list) and len(term) == 2):
+            raise rd.error(
+                ("basis", "monomials"), f"[{k}]: expected [powers, abs_powers], got {term!r}"
+            )
+        monomials.append(term)
+    rbf = None
+    if "rbf" in t:
+        table = rd.table(t, ("basis", "rbf"))
+        rd.check_keys(("basis", "rbf"), table, ("centers", "sigmas"))
+        rbf = (
+            rd.matrix(("basis", "rbf", "centers"), rd.require(table, ("basis", "rbf"), "centers")),
+            rd.vector(("basis", "rbf", "sigmas"), rd.require(table, ("basis", "rbf"), "sigmas")),
+        )
+    try:
+        return Basis(constant=constant, monomials=monomials, rbf=rbf)
+    except InvalidParameterError as exc:  # "basis.monomials[0] powers" -> basis.monomials
+        key = exc.parameter.split(".")[1].split("[")[0].split()[0] if "." in exc.parameter else ""
+        if key in _BASIS_KEYS:
+            detail = exc.parameter[len(f"basis.{key}") :].strip()
+            reason = f"{detail}: {exc.reason}" if detail else exc.reason
+            raise rd.error(("basis", key), reason) from exc
+        raise rd.error(("basis",), str(exc)) from exc
+
+
+def _model(rd, section, table, kind, basis=None):
+    """The plant or the reference model, from state space or a transfer function; a plant
+    with ``W`` is nonlinear, ``W^T phi(x)`` of the config's basis (SPEC §11)."""
     path = (section,)
+    if section == "plant" and "W" in table:
+        if basis is None:
+            raise rd.error(path + ("W",), "a nonlinear plant W^T phi(x) needs a [basis] table")
+        if "num" in table or "den" in table or "c" in table:
+            key = next(k for k in ("num", "den", "c") if k in table)
+            raise rd.error(path + (key,), "not used by a nonlinear plant (A, b or B, W, x0)")
     tf, ss = "num" in table or "den" in table, any(k in table for k in ("A", "b", "B"))
     if tf and ss:
         key = "num" if "num" in table else "den"
@@ -852,6 +909,15 @@ def _model(rd, section, table, kind):
         c = rd.vector(path + ("c",), table["c"]) if "c" in table else None
         if section == "plant":
             x0 = rd.vector(path + ("x0",), table["x0"]) if "x0" in table else None
+            if "W" in table:
+                from .models import NonlinearPlant
+
+                W = (
+                    rd.matrix(path + ("W",), table["W"])
+                    if isinstance(table["W"], list) and any(isinstance(v, list) for v in table["W"])
+                    else rd.vector(path + ("W",), table["W"])
+                )
+                return NonlinearPlant(A=A, B=B if B is not None else b, basis=basis, W=W, x0=x0)
             return LinearPlant(A, b, x0=x0, c=c, B=B)
         return ReferenceModel(A, b, c, B=B)
     except InvalidParameterError as exc:
