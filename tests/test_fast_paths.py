@@ -87,7 +87,9 @@ def test_step_wrong_shape_names_x(x, shape):
 
 def test_step_non_numeric_x_raises_and_changes_nothing():
     ctrl, _ = problem(1)
-    with pytest.raises(tmrac.InvalidParameterError, match=r"x: expected 1 floats, got list"):
+    with pytest.raises(
+        tmrac.InvalidParameterError, match=r"x: expected real numbers, got an array of <U1"
+    ):
         ctrl.step(["a"], 1.0)
     assert ctrl.u == 0.0 and np.all(ctrl.theta_i_state == 0.0)
 
@@ -271,5 +273,5 @@ def test_derived_signal_evaluated_once_across_threads():
 
 def test_step_none_names_x():
     ctrl, _ = problem(2)
-    with pytest.raises(tmrac.InvalidParameterError, match="x: expected 2 floats, got None"):
+    with pytest.raises(tmrac.InvalidParameterError, match="x: expected real numbers, got None"):
         ctrl.step(None, 1.0)

@@ -399,3 +399,77 @@ print(res.u.shape[0], (after - before) / 1024)
     rows, growth_mb = out.stdout.split()
     assert int(rows) == 1000
     assert float(growth_mb) < 50.0, out.stdout
+
+
+# ---- strings, bools and complex numbers in simulate's inputs and in step --------------------
+
+
+def _mimo():
+    from tmrac import examples
+
+    return examples._example3_loop(1e-3)
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(r="3"), "r"),
+        (dict(r=True), "r"),
+        (dict(r=1 + 2j), "r"),
+        (dict(d="0.1"), "d"),
+        (dict(tube=("-1", "1")), "tube lower"),
+        (dict(tube=(True, 1.0)), "tube lower"),
+        (dict(r=lambda t: "3"), "r"),
+        (dict(r=lambda t: True), "r"),
+        (dict(r=lambda t: None), "r"),
+    ],
+)
+def test_simulate_takes_real_numbers_only(kwargs, name):
+    """A string, a bool or a complex number is named, never read as a number."""
+    from tmrac import examples
+
+    plant, ctrl = examples._example1_loop(1e-3)
+    kwargs = {"r": 3.0, **kwargs}
+    with pytest.raises(tmrac.InvalidParameterError) as info:
+        tmrac.simulate(plant, ctrl, t_final=0.01, **kwargs)
+    assert info.value.parameter == name, str(info.value)
+
+
+@pytest.mark.parametrize("r", ["3", True, lambda t: "1", lambda t: [True, 1.0]])
+def test_simulate_with_several_inputs_takes_real_numbers_only(r):
+    plant, ctrl = _mimo()
+    with pytest.raises(tmrac.InvalidParameterError, match="^r: "):
+        tmrac.simulate(plant, ctrl, r, 0.01)
+
+
+@pytest.mark.parametrize("x", [["0.1"], [True], [1 + 1j], [None]])
+def test_step_x_takes_real_numbers_only(x):
+    from tmrac import examples
+
+    ctrl = examples._example1_loop(1e-3)[1]
+    with pytest.raises(tmrac.InvalidParameterError, match="^x: expected real numbers"):
+        ctrl.step(x, 3.0)
+    assert ctrl.u == 0.0 and np.all(ctrl.theta_i_state == 0.0)
+    _, mimo = _mimo()
+    with pytest.raises(tmrac.InvalidParameterError, match="^x: expected real numbers"):
+        mimo.step(x * 4, [1.0, -1.0])
+    with pytest.raises(tmrac.InvalidParameterError, match="^r: expected real numbers"):
+        mimo.step([0.0] * 4, x * 2)
+
+
+def test_a_vectorisable_callable_with_several_inputs_is_called_on_the_grid():
+    """t -> (N, m) rows: one call on the grid (plus five checks), not one per step; the
+    same run as the same values given as an array."""
+    plant, ctrl = _mimo()
+    calls = []
+
+    def r(t):
+        calls.append(np.ndim(t))
+        t = np.asarray(t, dtype=float)
+        return np.stack([np.sin(t), np.cos(2.0 * t)], axis=-1)
+
+    res = tmrac.simulate(plant, ctrl, r, 2.0)
+    assert calls.count(1) == 1 and calls.count(0) == 5
+    t = np.arange(2000) * 1e-3
+    arr = tmrac.simulate(plant, ctrl, np.stack([np.sin(t), np.cos(2.0 * t)], axis=-1), 2.0)
+    np.testing.assert_array_equal(res.u, arr.u)

@@ -145,3 +145,45 @@ def test_step_takes_any_real_number(good):
     assert example1_controller().step(np.zeros(1), good) == example1_controller().step(
         np.zeros(1), 2.0
     )
+
+
+def _same_state(a, b):
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
+
+
+@pytest.mark.parametrize("kind", ["state", "output", "mimo"])
+def test_a_finite_sample_whose_update_overflows_is_refused(kind):
+    """A huge but finite sample (1e160) gives a finite u, but the adaptive update S omega
+    overflows to inf: the step is refused (invalid_output, the last good u, no state
+    changed), as a non-finite u is, and the controller goes on as if it had not happened."""
+    from tmrac import examples
+
+    if kind == "state":
+        make = lambda: examples._example1_loop(1e-3)[1]  # noqa: E731
+        good, huge = (np.array([1.0]), 3.0), (np.array([1e160]), 3.0)
+    elif kind == "output":
+        make = lambda: examples._example2_loop(1e-3)[1]  # noqa: E731
+        good, huge = (1.0, -2.0), (1e160, -2.0)
+    else:
+        make = lambda: examples._example3_loop(1e-3)[1]  # noqa: E731
+        good = (np.array([0.1, 0.0, -0.1, 0.0]), np.array([1.0, -1.0]))
+        huge = (np.array([1e160, 0.0, 0.0, 0.0]), good[1])
+    ctrl, twin = make(), make()
+    u_last = np.copy(ctrl.step(*good))
+    twin.step(*good)
+    before = ctrl.get_state()
+    u = ctrl.step(*huge)
+    assert ctrl.status == tmrac.StepStatus.invalid_output
+    np.testing.assert_array_equal(u, u_last)
+    _same_state(ctrl.get_state(), before)
+    for _ in range(5):  # then exactly as the controller that never saw the sample
+        np.testing.assert_array_equal(ctrl.step(*good), twin.step(*good))
+        assert ctrl.status == tmrac.StepStatus.ok
+    _same_state(ctrl.get_state(), twin.get_state())
+    if kind == "state":
+        strict = example1_controller(strict=True)
+        strict.step(*good)
+        with pytest.raises(tmrac.BadSampleError):
+            strict.step(*huge)

@@ -540,24 +540,34 @@ double real(py::handle v, const char* name) {
   return v.cast<double>();
 }
 
+//! x as a C-contiguous float64 array if it holds real numbers (not strings, bools, complex
+//! numbers or objects, which numpy's cast would take or garble), else InvalidParameter.
+py::array_t<double, py::array::c_style> real_array(py::handle x, const char* name) {
+  if (x.is_none()) throw tmrac::InvalidParameter(name, "expected real numbers, got None");
+  const py::array raw = py::array::ensure(x);  // its own dtype
+  if (!raw) {
+    PyErr_Clear();
+    const auto type = py::str(py::type::handle_of(x).attr("__name__")).cast<std::string>();
+    throw tmrac::InvalidParameter(name, "expected real numbers, got " + type);
+  }
+  const char kind = raw.dtype().kind();
+  if (kind != 'f' && kind != 'i' && kind != 'u') {
+    throw tmrac::InvalidParameter(name, "expected real numbers, got an array of " +
+                                            py::str(raw.dtype()).cast<std::string>());
+  }
+  return py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(raw);
+}
+
 //! step(x, r) of state feedback: a native float64 vector is read in place (pybind11's array
 //! and Eigen casters cost more than the step); anything else goes through numpy's conversion.
 double step_state(HSF& h, py::handle x, py::handle r_in) {
   const double r = real(r_in, "r");
-  auto bad = [&](const std::string& got) {  // built only for an error: step allocates nothing
-    return tmrac::InvalidParameter("x", "expected " + std::to_string(h.order()) + " " + got);
-  };
-  if (x.is_none()) throw bad("floats, got None");
   return h.visit([&](auto& c) {
     using State = typename std::decay_t<decltype(c)>::State;
     const Eigen::Index n = c.order();
     if (const double* data = float64_vector(x, n))
       return c.step(Eigen::Map<const State>(data, n), r);
-    const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(x);
-    if (!a) {
-      PyErr_Clear();
-      throw bad("floats, got " + py::type::handle_of(x).attr("__name__").cast<std::string>());
-    }
+    const auto a = real_array(x, "x");
     if (a.ndim() != 1 || a.shape(0) != n) {
       std::string shape = "(";
       for (py::ssize_t i = 0; i < a.ndim(); ++i)
@@ -716,11 +726,11 @@ py::dict simulate_many_mimo(const std::vector<HMS*>& ctrls, const std::vector<Ma
 template <class F>
 decltype(auto) with_vector(py::handle x, Eigen::Index n, const char* name, F&& f) {
   if (const double* data = float64_vector(x, n)) return f(Eigen::Map<const VectorXd>(data, n));
-  using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
-  const auto a = x.is_none() ? Array() : Array::ensure(x);
-  if (!a) PyErr_Clear();
-  if (!a || a.ndim() != 1 || a.shape(0) != n)
-    throw tmrac::InvalidParameter(name, "expected " + std::to_string(n) + " floats");
+  const auto a = real_array(x, name);
+  if (a.ndim() != 1 || a.shape(0) != n) {
+    throw tmrac::InvalidParameter(name, "expected " + std::to_string(n) + " number" +
+                                            (n == 1 ? "" : "s"));
+  }
   return f(Eigen::Map<const VectorXd>(a.data(), n));
 }
 

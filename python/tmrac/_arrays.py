@@ -14,6 +14,15 @@ def _is_real(x):
     return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
 
 
+def _leaves(value):
+    """The entries of nested lists and tuples."""
+    for x in value:
+        if isinstance(x, (list, tuple)):
+            yield from _leaves(x)
+        else:
+            yield x
+
+
 def _float_array(name, value):
     """value as a float array; only real numbers (int or float, not bool, str, complex or
     None) are taken: nothing is parsed or silently dropped."""
@@ -29,6 +38,9 @@ def _float_array(name, value):
     else:
         ok = kind in "iuf"
         bad = value if raw.ndim == 0 else (raw.flat[0] if raw.size else value)
+        if ok and isinstance(value, (list, tuple)):  # numpy reads [True, 1.0] as [1.0, 1.0]
+            flags = [x for x in _leaves(value) if isinstance(x, (bool, np.bool_))][:1]
+            ok, bad = not flags, (flags[0] if flags else bad)
     if not ok:
         what = "a number" if raw.ndim == 0 else "real numbers"
         raise InvalidParameterTypeError(name, f"expected {what}, got {bad!r}")
@@ -97,10 +109,13 @@ def signal(name, value, t, first=0):
     n = t.n if isinstance(t, Grid) else t.shape[0]
     if callable(value):
         grid = t.t if isinstance(t, Grid) else t
+        raw = [value(tk) for tk in grid]
         try:
-            out = np.array([value(tk) for tk in grid], dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidParameterError(f"{name}: the callable must map t to a float") from exc
+            out = np.array(_float_array(name, raw))  # real numbers only: no '3', True or None
+        except InvalidParameterError as exc:
+            raise type(exc)(
+                name, f"the callable must map t to a real number: {exc.reason}"
+            ) from None
         if out.shape != grid.shape:
             raise InvalidParameterError(f"{name}: the callable must return one float per t")
     else:
@@ -125,8 +140,11 @@ def signal(name, value, t, first=0):
 
 
 def constant(value):
-    """value as a float if it is a plain number (not an array of samples, not a callable)."""
-    if callable(value) or np.ndim(value) != 0:
+    """value as a float if it is a plain real number (not an array of samples, a callable, a
+    string or a bool: those go through :func:`signal`, which takes or names them)."""
+    if callable(value) or isinstance(value, (str, bytes, bool, np.bool_)) or np.ndim(value) != 0:
+        return None
+    if np.asarray(value).dtype.kind not in "iuf":
         return None
     try:
         return float(value)

@@ -577,9 +577,10 @@ def simulate(
     ctrl : StateFeedbackTMRAC, MimoStateFeedbackTMRAC or OutputFeedbackTMRAC
         With ``m`` inputs (:class:`MimoStateFeedbackTMRAC`, SPEC §9) the plant is a
         ``LinearPlant(A=, B=)`` and ``r``, ``d`` and each band edge are a number, ``m``
-        numbers, an ``(N, m)`` array or a callable ``t -> (m,)`` (called once per step); a
-        constant costs no per-step storage. The result is a :class:`MimoSimulationResult`.
-    r : float, array_like of shape (N,), or callable ``t -> float````
+        numbers, an ``(N, m)`` array or a callable ``t -> (m,)`` (evaluated as ``r`` below:
+        on the whole grid when it maps it to an ``(N, m)`` array); a constant costs no
+        per-step storage. The result is a :class:`MimoSimulationResult`.
+    r : float, array_like of shape (N,), or callable ``t -> float``
         Reference input sampled at ``t_k = k * dt``. A callable is first called once on the
         whole grid (an array); if it returns an array of that shape that agrees with its
         per-sample calls at five points (to 1e-12 relative: numpy's array and scalar paths
@@ -1172,17 +1173,20 @@ class MimoSimulationResult(_Result):
 def _input_rows(name, value, n_steps, m, dt, optional=False, first=0):
     """A signal as a C-contiguous (1 or n_steps, m) array: a number or (m,) vector is one
     row; an (N, m) array (or (N,) for m = 1) one row per step; a callable t -> (m,) is
-    called once per step (steps first .. first + n_steps - 1)."""
+    evaluated on the steps first .. first + n_steps - 1 (their whole grid at once if it
+    takes it, else once per step)."""
     if optional and value is None:
         return np.zeros((0, m))
     if callable(value):
         t = (first + np.arange(n_steps)) * dt
-        try:
-            out = np.array([np.broadcast_to(np.asarray(value(tk), dtype=float), (m,)) for tk in t])
-        except (TypeError, ValueError) as exc:
-            raise InvalidParameterError(
-                name, f"the callable must map t to a number or {m} numbers"
-            ) from exc
+        out = _rows_on_grid(value, t, m)
+        if out is None:  # per sample
+            try:
+                out = np.array([np.broadcast_to(_sample(name, value(tk)), (m,)) for tk in t])
+            except (InvalidParameterError, ValueError) as exc:
+                raise InvalidParameterError(
+                    name, f"the callable must map t to a number or {m} numbers"
+                ) from exc
     else:
         arr = _arrays._float_array(name, value)
         if arr.ndim == 0:
@@ -1203,6 +1207,34 @@ def _input_rows(name, value, n_steps, m, dt, optional=False, first=0):
     if not np.all(np.isfinite(out)):
         bad = int(np.argwhere(~np.isfinite(out))[0][0])
         raise InvalidParameterError(name, f"non-finite value at step {first + bad}")
+    return out
+
+
+def _sample(name, value):
+    """One sample of a callable: real numbers only (no '3', True or None)."""
+    return _arrays._float_array(name, value)
+
+
+def _rows_on_grid(fn, t, m):
+    """fn(t) as (len(t), m) rows if fn maps the whole grid t to an (N, m) array (or (N,)
+    for m = 1) that agrees with its per-sample calls at a few points, else None."""
+    try:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            out = fn(t)
+            if not isinstance(out, np.ndarray) or out.dtype.kind not in "fiu":
+                return None
+            if m == 1 and out.shape == t.shape:
+                out = out[:, None]
+            if out.shape != (t.shape[0], m):
+                return None
+            out = np.array(out, dtype=float)
+            idx = sorted({int(round(f * (t.shape[0] - 1))) for f in _CHECK_AT})
+            each = np.array([np.broadcast_to(_sample("r", fn(t[k])), (m,)) for k in idx])
+    except Exception:  # noqa: BLE001 - any failure on an array means: call it per sample
+        return None
+    if not np.allclose(out[idx], each, rtol=1e-12, atol=1e-300, equal_nan=True):
+        return None
     return out
 
 

@@ -65,6 +65,7 @@ class PIAdaptiveLaw {
     leak_ = Vector::Zero(m);
     work_ = Vector::Zero(m);
     theta_i_ = theta0_;
+    next_ = theta0_;
   }
 
   //! The same law at another compile-time size (fixed <-> dynamic).
@@ -86,7 +87,8 @@ class PIAdaptiveLaw {
         leak_(o.leak_),
         work_(o.work_),
         theta0_(o.theta0_),
-        theta_i_(o.theta_i_) {}
+        theta_i_(o.theta_i_),
+        next_(o.next_) {}
 
   Eigen::Index size() const noexcept { return theta_i_.size(); }
   const Vector& theta_i() const noexcept { return theta_i_; }
@@ -123,19 +125,32 @@ class PIAdaptiveLaw {
 
   const RobustModification& robust() const noexcept { return robust_; }
 
-  //! theta_I <- Pi(theta_I - h s Gamma_I eta - h sigma Gamma_I theta_I), with
-  //! sigma = the fixed, switching and e-modification terms (S for the last).
+  //! The next theta_I = Pi(theta_I - h s Gamma_I eta - h sigma Gamma_I theta_I), with
+  //! sigma = the fixed, switching and e-modification terms (S for the last), into a
+  //! buffer that commit() takes; false if it is not finite (an update that overflows),
+  //! so that the caller can refuse the step with theta_I unchanged.
   template <class DerivedEta>
-  TMRAC_HOT void advance(const Eigen::MatrixBase<DerivedEta>& eta, double S = 0.0) noexcept {
+  TMRAC_HOT bool prepare(const Eigen::MatrixBase<DerivedEta>& eta, double S = 0.0) noexcept {
+    next_ = theta_i_;
     double sigma = 0.0;
     if (leaking_) sigma = leak(S);
     if (diagonal_) {
-      theta_i_ -= step_gain_diag_.cwiseProduct(eta);
+      next_ -= step_gain_diag_.cwiseProduct(eta);
     } else {
-      theta_i_.noalias() -= step_gain_ * eta;
+      next_.noalias() -= step_gain_ * eta;
     }
-    if (leaking_) theta_i_ -= sigma * leak_;
-    if (ball_ || box_) project();
+    if (leaking_) next_ -= sigma * leak_;
+    if (ball_ || box_) project(next_);
+    return next_.allFinite();
+  }
+  //! theta_I <- the last prepare()'s.
+  TMRAC_HOT void commit() noexcept { theta_i_ = next_; }
+
+  //! prepare() and commit() whatever the result.
+  template <class DerivedEta>
+  TMRAC_HOT void advance(const Eigen::MatrixBase<DerivedEta>& eta, double S = 0.0) noexcept {
+    prepare(eta, S);
+    commit();
   }
 
   void reset() noexcept { theta_i_ = theta0_; }
@@ -157,12 +172,12 @@ class PIAdaptiveLaw {
   }
 
   //! Pi: onto the ball, then the box.
-  void project() noexcept {
+  void project(Vector& theta) const noexcept {
     if (ball_) {
-      const double norm = theta_i_.norm();
-      if (norm > robust_.ball_radius) theta_i_ *= robust_.ball_radius / norm;
+      const double norm = theta.norm();
+      if (norm > robust_.ball_radius) theta *= robust_.ball_radius / norm;
     }
-    if (box_) theta_i_ = theta_i_.cwiseMax(box_lower_).cwiseMin(box_upper_);
+    if (box_) theta = theta.cwiseMax(box_lower_).cwiseMin(box_upper_);
   }
 
   static bool is_diagonal(const Matrix& a) {
@@ -188,6 +203,7 @@ class PIAdaptiveLaw {
   Vector work_;       // workspace: s Gamma_p omega
   Vector theta0_;
   Vector theta_i_;
+  Vector next_;  // workspace: prepare()'s theta_I
 };
 
 }  // namespace tmrac

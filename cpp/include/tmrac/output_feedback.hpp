@@ -120,7 +120,7 @@ class OutputFeedbackTMRAC
     omega_.segment(n_, n_ - 1) = filter_y_.state();
     omega_(2 * n_ - 1) = r;
     const double u = core_.compute(omega_, e_, r, u_);
-    if (!std::isfinite(u)) {
+    if (!std::isfinite(u) || !core_.prepare()) {  // a non-finite u, or an overflowing update
       status_ = StepStatus::invalid_output;
       return u_;
     }

@@ -31,7 +31,13 @@ class CorrectionGain {
   }
 
   //! theta_c <- Pi(theta_c - h s gamma_c S u_c).
-  void advance(double S, double uc) noexcept { theta_c_ = project(theta_c_ - step_gain_ * S * uc); }
+  void advance(double S, double uc) noexcept { theta_c_ = next(S, uc); }
+  //! The value advance(S, uc) would take.
+  double next(double S, double uc) const noexcept {
+    return project(theta_c_ - step_gain_ * S * uc);
+  }
+  //! Takes a value next() returned.
+  void take(double theta_c) noexcept { theta_c_ = theta_c; }
 
   void set_value(double theta_c) noexcept { theta_c_ = project(theta_c); }
   void reset() noexcept { theta_c_ = theta_c0_; }

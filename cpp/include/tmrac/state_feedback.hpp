@@ -170,7 +170,7 @@ class StateFeedbackTMRAC
   //! The rest of step() from the regressor and S.
   TMRAC_HOT double finish(const Regressor& omega, double S, double r) noexcept {
     const double u = core_.compute(omega, S, r, u_);
-    if (!std::isfinite(u)) {
+    if (!std::isfinite(u) || !core_.prepare()) {  // a non-finite u, or an overflowing update
       status_ = StepStatus::invalid_output;
       return u_;
     }

@@ -110,6 +110,7 @@ class TubeAdaptation {
         uc_(o.uc_),
         u_cmd_(o.u_cmd_),
         hedge_(o.hedge_),
+        theta_c_next_(o.theta_c_next_),
         lost_(o.lost_) {}
 
   //! Signals of one step from omega and S, for reference r after u_prev; no state changes.
@@ -146,10 +147,18 @@ class TubeAdaptation {
     return limited_ ? limit() : u_cmd_;
   }
 
-  //! theta_I and theta_c to the next step, from the last compute().
+  //! theta_I and theta_c of the next step from the last compute(), taken by advance();
+  //! false if either is not finite (an update that overflows: the caller refuses the step).
+  TMRAC_HOT bool prepare() noexcept {
+    const bool finite = law_.prepare(eta_, S_);
+    theta_c_next_ = tube_ && !second_ ? gain_.next(Sdz_, uc_) : gain_.value();
+    return finite && std::isfinite(theta_c_next_);
+  }
+
+  //! theta_I and theta_c to the next step, from the last prepare().
   TMRAC_HOT void advance() noexcept {
-    law_.advance(eta_, S_);
-    if (tube_ && !second_) gain_.advance(Sdz_, uc_);
+    law_.commit();
+    gain_.take(theta_c_next_);
   }
 
   //! The reference model's input for reference r: r + u_c + hedge. The hedge (0 unless
@@ -271,6 +280,7 @@ class TubeAdaptation {
   // Sdz_: dz(S), the dead-zoned S that advance() feeds theta_c.
   double S_ = 0.0, Sdz_ = 0.0, v_ = 0.0, theta_c_ = 0.0, ua_ = 0.0, uc_ = 0.0;
   double u_cmd_ = 0.0, hedge_ = 0.0;
+  double theta_c_next_ = 0.0;  // prepare()'s theta_c
   bool lost_ = false;  // the command exceeded the limit by more than control_lost_factor u_max
 };
 
