@@ -418,3 +418,11 @@ def test_missing_config_file_exits_2(tmp_path):
     proc = cli("run", tmp_path / "nope.toml")
     assert proc.returncode == 2
     assert "nope.toml: cannot read" in proc.stderr and len(proc.stderr.splitlines()) == 1
+
+
+def test_no_command_lists_every_command():
+    proc = cli()
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1
+    help_text = cli("--help").stdout
+    for name in ("example1", "example4", "run", "compare-objectives", "export-fmu", "sweep"):
+        assert name in proc.stderr and name in help_text

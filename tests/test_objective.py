@@ -779,3 +779,22 @@ def test_spec_numbers_example2():
     assert round(float(np.sum(u**2) * H)) == 115
     assert round(float(np.abs(up).max()), 1) == 10.0
     assert round(float(np.sum(up**2) * H)) == 736
+
+
+def test_options_that_could_not_act_are_refused():
+    """An objective on a classical controller, or a u_pref for an objective without W,
+    would be ignored without a word: both are named errors instead."""
+    ref = tmrac.ReferenceModel(A=[[-5.0]], b=[2.0])
+    gains = dict(dt=1e-3, gamma_i=9.0, gamma_p=0.6, Q=5.0)
+    with pytest.raises(tmrac.InvalidParameterError, match="^objective: a classical controller"):
+        tmrac.StateFeedbackTMRAC(ref, tube=None, objective=tmrac.Objective(W=30.0), **gains)
+    classical = tmrac.StateFeedbackTMRAC(ref, tube=None, objective=tmrac.Objective(), **gains)
+    with pytest.raises(tmrac.InvalidParameterError, match="^objective: a classical controller"):
+        classical.objective = tmrac.Objective(R_rate=10.0)
+    assert classical.objective == tmrac.Objective()
+    plant = tmrac.LinearPlant(A=[[1.0]], b=[0.5])
+    tube = tmrac.StateFeedbackTMRAC(ref, tube=(-1.0, 1.0), **gains)
+    with pytest.raises(
+        tmrac.InvalidParameterError, match="^u_pref: the controller's objective has W = 0"
+    ):
+        tmrac.simulate(plant, tube, 3.0, 0.1, u_pref=-0.5)

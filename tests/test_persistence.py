@@ -270,7 +270,7 @@ def rejections(family):
             (
                 "output-feedback state",
                 other_state("output"),
-                r"^state: saved from a OutputFeedbackTMRAC",
+                r"^state: saved from an OutputFeedbackTMRAC",
             )
         )
         cases.append(("order-1 state", _order1_state(), r"^state: saved from .* of order 1"))

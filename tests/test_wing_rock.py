@@ -398,3 +398,26 @@ def test_figures_draw_the_results_arrays():
     fig = plot.wing_rock_open_loop(res.open_loop.t, res.open_loop.x, res.tube)
     assert len(fig.axes[0].get_lines()) == 3
     plot.plt.close("all")
+
+
+def test_a_python_plant_honours_max_abs_signals_and_progress():
+    """The Python-plant loop takes simulate's options as the compiled loop does, and a
+    single-input controller gets its own kind of result."""
+    ref = tmrac.ReferenceModel(A=[[-5.0]], b=[2.0])
+    ctrl = tmrac.StateFeedbackTMRAC(ref, dt=1e-3, tube=(-1, 1), gamma_i=9.0, gamma_p=0.6, Q=5.0)
+    plant = tmrac.NonlinearPlant(f=lambda t, x, u: np.array([x[0] + 0.5 * u]), x0=[0.0])
+    res = tmrac.simulate(plant, ctrl, 3.0, 1.0)
+    linear = tmrac.simulate(tmrac.LinearPlant(A=[[1.0]], b=[0.5]), ctrl, 3.0, 1.0)
+    assert type(res) is type(linear)
+    for name in ("x", "u", "uc", "S", "theta", "theta_c", "e"):
+        assert getattr(res, name).shape == getattr(linear, name).shape, name
+        np.testing.assert_allclose(getattr(res, name), getattr(linear, name), atol=1e-10)
+    with pytest.raises(tmrac.SimulationError, match=r"^step \d+: \|u\| exceeded max_abs = 1.0"):
+        tmrac.simulate(plant, ctrl, 3.0, 1.0, max_abs=1.0)
+    only = tmrac.simulate(plant, ctrl, 3.0, 0.1, signals=["u"])
+    assert only.x is None and only.u.shape == (100,)
+    calls = []
+    tmrac.simulate(plant, ctrl, 3.0, 3.0, progress=lambda done, total: calls.append((done, total)))
+    assert calls[0] == (0, 3000) and calls[-1] == (3000, 3000) and len(calls) == 4
+    with pytest.raises(tmrac.InvalidParameterError, match="^allow_nonminimum_phase"):
+        tmrac.simulate(plant, ctrl, 3.0, 0.1, allow_nonminimum_phase=True)

@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <sstream>
 
@@ -10,9 +11,10 @@ namespace tmrac {
 namespace check {
 
 std::string num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
+  // The shortest text that reads back as v: -1 and -0.9999999999999999 never print alike.
+  char buf[32];
+  const auto end = std::to_chars(buf, buf + sizeof buf, v).ptr;
+  return std::string(buf, end);
 }
 
 void fail_non_finite(const char* name) {

@@ -33,14 +33,15 @@ void throw_diverged(Eigen::Index k, StepStatus status, const SimulationOptions& 
                                  " u_max, the plant is past what the limited actuator can hold");
   }
   if (status != StepStatus::ok) throw SimulationError(k, "the closed loop diverged: non-finite u");
-  throw SimulationError(k, "the closed loop left |u| <= max_abs = " + check::num(o.max_abs));
+  throw SimulationError(k, "|u| exceeded max_abs = " + check::num(o.max_abs) +
+                               " (the closed loop is diverging)");
 }
 
 void throw_bad_sample(Eigen::Index k, bool finite, const char* what, double max_abs) {
   if (!finite)
     throw SimulationError(k, std::string("the closed loop diverged: non-finite ") + what);
-  throw SimulationError(k, std::string("the closed loop left |") + what +
-                               "| <= max_abs = " + check::num(max_abs));
+  throw SimulationError(k, std::string("|") + what + "| exceeded max_abs = " + check::num(max_abs) +
+                               " (the closed loop is diverging)");
 }
 
 bool check_run_inputs(bool tube_enabled, Eigen::Index steps,

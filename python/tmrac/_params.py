@@ -354,7 +354,20 @@ def bind(kind, args, kwargs):
     bound.apply_defaults()
     out = dict(bound.arguments)
     del out["self"]
+    if out.get("tube", ()) is None:
+        check_classical_objective(out.get("objective"))
     return out
+
+
+def check_classical_objective(objective):
+    """An objective other than the paper's would be ignored without a tube: refuse it."""
+    from .objective import Objective
+
+    if objective is not None and objective != Objective():
+        raise InvalidParameterError(
+            "objective",
+            "a classical controller (tube=None) has no u_c to choose: give a tube, or no objective",
+        )
 
 
 def config_keys(kind):

@@ -727,6 +727,7 @@ def _parser():
     common(p)
     _add_export_fmu(sub)
     _add_sweep(sub)
+    parser.commands = list(sub.choices)  # for the message when none is given
     return parser
 
 
@@ -736,10 +737,8 @@ def main(argv=None) -> int:
     try:
         args = parser.parse_args(argv)
         if args.command is None:
-            raise _UsageError(
-                "tmrac: a command is required: example1, example2, example3, run or compare "
-                "(see --help)"
-            )
+            names = ", ".join(parser.commands)
+            raise _UsageError(f"tmrac: a command is required: {names} (see --help)")
     except _UsageError as exc:
         print(f"{exc}", file=sys.stderr)
         return 2

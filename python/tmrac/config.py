@@ -592,6 +592,8 @@ class Config:
         ``overrides`` replace config values."""
         kw = dict(self.params, **overrides)
         kw["tube"] = self.tube if tube is _FROM_CONFIG else tube
+        if kw["tube"] is None:  # classical MRAC has no u_c for an [objective] to choose
+            kw.pop("objective", None)
         cls = StateFeedbackTMRAC if self.kind == "state" else OutputFeedbackTMRAC
         return cls(self.reference, **kw)
 
@@ -723,7 +725,7 @@ def parse_config(text, source="<string>") -> Config:
         ``W`` (a number, that multiple of I, or an m x m matrix), ``u_pref`` (a number, an
         array of ``m`` numbers, or ``"nearest_zero"``: the rule ``clamp(-r, band)``),
         ``u_bound`` (a number, ``inf`` for none). Omitted: ``Objective()``, the paper's
-        ``u²``. The classical run of ``tmrac compare`` gets it too (it has no ``u_c``).
+        ``u²``. The classical run of ``tmrac compare`` runs without it (it has no ``u_c``).
     ``[basis]`` (optional; SPEC §11, state feedback)
         The controller's basis ``phi(x)`` (:class:`tmrac.Basis`): ``constant``
         (bool), ``monomials`` (an array of ``[powers, abs_powers]`` pairs, ``n`` integers

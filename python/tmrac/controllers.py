@@ -39,6 +39,10 @@ def _is(value, expected):
     )
 
 
+def _article(word):
+    return "an" if str(word)[:1].lower() in "aeiou" else "a"
+
+
 class BadSampleError(ValueError):
     """Raised by ``step`` of a ``strict=True`` controller for a sample it could not use."""
 
@@ -128,7 +132,8 @@ class _Controller:
             )
         if not (_is(state["controller"], type(self).__name__) and _is(state["order"], self.order)):
             raise InvalidParameterError(
-                f"state: saved from a {state['controller']} of order {state['order']}, "
+                f"state: saved from {_article(state['controller'])} {state['controller']} "
+                f"of order {state['order']}, "
                 f"this is a {type(self).__name__} of order {self.order}"
             )
         tube = state["tube"]
@@ -180,6 +185,8 @@ class _Controller:
     @objective.setter
     def objective(self, value):
         value = _params._objective(value)
+        if not self.tube_enabled:
+            _params.check_classical_objective(value)
         if isinstance(self, MimoStateFeedbackTMRAC):
             R, core = value._mimo(self.inputs)
             if not np.array_equal(R, self.R):
@@ -217,38 +224,38 @@ def _wants_mimo(args, kwargs):
 class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
     r"""State-feedback Tube MRAC (Section 3, Theorem 1), stepped at a fixed ``dt``.
 
-    Per step (SPEC §5): :math:`e = x - x_r`, :math:`S = e^T P b_r`,
-    :math:`\omega = [x; r]`, :math:`\eta = S\omega`,
-    :math:`\theta = \theta_I - s\Gamma_p \eta`, :math:`v = \theta^T\omega`,
-    :math:`u_c = \mathrm{clamp}(-v/(1+\theta_c), u_c^-, u_c^+)`,
-    :math:`u_a = v + \theta_c u_c`, :math:`u = u_a + u_c`; then
-    :math:`x_r` advances by exact ZOH with input :math:`r + u_c`,
-    :math:`\theta_I \leftarrow \theta_I - h s \Gamma_I \eta` and
-    :math:`\theta_c \leftarrow \Pi(\theta_c - h s \gamma_c S u_c)`.
+        Per step (SPEC §5): :math:`e = x - x_r`, :math:`S = e^T P b_r`,
+        :math:`\omega = [x; r]`, :math:`\eta = S\omega`,
+        :math:`\theta = \theta_I - s\Gamma_p \eta`, :math:`v = \theta^T\omega`,
+        :math:`u_c = \mathrm{clamp}(-v/(1+\theta_c), u_c^-, u_c^+)`,
+        :math:`u_a = v + \theta_c u_c`, :math:`u = u_a + u_c`; then
+        :math:`x_r` advances by exact ZOH with input :math:`r + u_c`,
+        :math:`\theta_I \leftarrow \theta_I - h s \Gamma_I \eta` and
+        :math:`\theta_c \leftarrow \Pi(\theta_c - h s \gamma_c S u_c)`.
 
-    Parameters
-    ----------
-    reference : ReferenceModel, control.StateSpace or control.TransferFunction
-        :math:`(A_r, b_r)`.
+        Parameters
+        ----------
+        reference : ReferenceModel, control.StateSpace or control.TransferFunction
+            :math:`(A_r, b_r)`.
     {parameters}
 
-    Raises
-    ------
-    InvalidParameterError
-        (a ``ValueError``) naming the parameter: non-Hurwitz :math:`A_r`, non-SPD
-        ``Q`` or ``gamma_i``, ``gamma_p`` not PSD, wrong shapes, ``lower > upper``,
-        ``eps <= 0``, ``gamma_c <= 0``, ``dt <= 0``, non-finite entries, ``sign`` not ±1.
+        Raises
+        ------
+        InvalidParameterError
+            (a ``ValueError``) naming the parameter: non-Hurwitz :math:`A_r`, non-SPD
+            ``Q`` or ``gamma_i``, ``gamma_p`` not PSD, wrong shapes, ``lower > upper``,
+            ``eps <= 0``, ``gamma_c <= 0``, ``dt <= 0``, non-finite entries, ``sign`` not ±1.
 
-    Notes
-    -----
-    After :meth:`step`, the attributes ``e, xr, S, omega, eta, theta, theta_c, v,
-    ua, uc, u`` hold that step's values (all at :math:`t_k`); ``xr_state``,
-    ``theta_i_state`` and ``theta_c_state`` hold the state carried to the next step.
-    ``status`` tells whether the sample was used: a non-finite ``x`` or ``r``
-    returns the last good ``u`` and leaves every state untouched;
-    ``StepStatus.control_lost`` (hedging only) means it was used (``u`` limited, state
-    advanced) but the command exceeded ``u_max`` by more than 50 ``u_max``: the plant is
-    past what the limited actuator can hold (``simulate`` raises ``SimulationError``).
+        Notes
+        -----
+        After :meth:`step`, the attributes ``e, xr, S, omega, eta, theta, theta_c, v,
+        ua, uc, u`` hold that step's values (all at :math:`t_k`); ``xr_state``,
+        ``theta_i_state`` and ``theta_c_state`` hold the state carried to the next step.
+        ``status`` tells whether the sample was used: a non-finite ``x`` or ``r``
+        returns the last good ``u`` and leaves every state untouched;
+        ``StepStatus.control_lost`` (hedging only) means it was used (``u`` limited, state
+        advanced) but the command exceeded ``u_max`` by more than 50 ``u_max``: the plant is
+        past what the limited actuator can hold (``simulate`` raises ``SimulationError``).
     """
 
     def __new__(cls, *args, **kwargs):
@@ -288,27 +295,27 @@ class StateFeedbackTMRAC(_Controller, _core.StateFeedbackTMRAC):
 
 class OutputFeedbackTMRAC(_Controller, _core.OutputFeedbackTMRAC):
     r"""Output-feedback Tube MRAC (Section 4, Theorem 2) for plants
-    :math:`y = k_p N(s)/D(s)\,u`, ``D`` of degree ``order``, relative degree one, minimum phase.
+        :math:`y = k_p N(s)/D(s)\,u`, ``D`` of degree ``order``, relative degree one, minimum phase.
 
-    Filters :math:`x_1 = H_f(s)[u]`, :math:`x_2 = H_f(s)[y]`,
-    :math:`H_f = [s^{n-2}, \dots, 1]^T/\lambda(s)`; regressor
-    :math:`\omega = [y, x_1, x_2, r] \in R^{2n}`; :math:`e = y - y_r`, :math:`\eta = e\omega`;
-    then the same PI law, projection and tube argmin as :class:`StateFeedbackTMRAC`, with ``e``
-    in place of ``S``. Per step (SPEC §5) the reference model and the filters (inputs ``u_k``
-    and ``y_k``) advance by exact ZOH.
+        Filters :math:`x_1 = H_f(s)[u]`, :math:`x_2 = H_f(s)[y]`,
+        :math:`H_f = [s^{n-2}, \dots, 1]^T/\lambda(s)`; regressor
+        :math:`\omega = [y, x_1, x_2, r] \in R^{2n}`; :math:`e = y - y_r`, :math:`\eta = e\omega`;
+        then the same PI law, projection and tube argmin as :class:`StateFeedbackTMRAC`, with ``e``
+        in place of ``S``. Per step (SPEC §5) the reference model and the filters (inputs ``u_k``
+        and ``y_k``) advance by exact ZOH.
 
-    Parameters
-    ----------
-    reference : ReferenceModel
-        :math:`W_r(s) = c_r^T(sI - A_r)^{-1}b_r`, must be strictly positive real of relative
-        degree one (e.g. ``ReferenceModel.from_transfer_function([1], [1, 1])``).
+        Parameters
+        ----------
+        reference : ReferenceModel
+            :math:`W_r(s) = c_r^T(sI - A_r)^{-1}b_r`, must be strictly positive real of relative
+            degree one (e.g. ``ReferenceModel.from_transfer_function([1], [1, 1])``).
     {parameters}
 
-    Notes
-    -----
-    After :meth:`step`, ``e, yr, omega, eta, theta, theta_c, v, ua, uc, u`` hold that step's
-    values; ``xr_state, x1_state, x2_state, theta_i_state, theta_c_state`` the state
-    carried to the next step.
+        Notes
+        -----
+        After :meth:`step`, ``e, yr, omega, eta, theta, theta_c, v, ua, uc, u`` hold that step's
+        values; ``xr_state, x1_state, x2_state, theta_i_state, theta_c_state`` the state
+        carried to the next step.
     """
 
     def __init__(self, *args, **kwargs):
@@ -485,7 +492,8 @@ class MimoStateFeedbackTMRAC(_Controller, _core.MimoStateFeedbackTMRAC):
             and _is(state["inputs"], self.inputs)
         ):
             raise InvalidParameterError(
-                f"state: saved from a {state['controller']} of order {state['order']} with "
+                f"state: saved from {_article(state['controller'])} {state['controller']} "
+                f"of order {state['order']} with "
                 f"{state['inputs']} inputs, this is a {type(self).__name__} of order "
                 f"{self.order} with {self.inputs}"
             )

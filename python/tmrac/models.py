@@ -278,8 +278,8 @@ class NonlinearPlant:
     classical RK4 with ``substeps`` equal substeps (``u + d`` held) — in C++, so
     :func:`simulate` stays a compiled loop. Or any plant :math:`\dot x = f(t, x, u)` written
     in Python (``f=``, also a python-control ``NonlinearIOSystem``), advanced the same way
-    with the loop in Python (measured: about 0.7 ms per step with 10 substeps, against
-    about 2 µs for the compiled loop).
+    with the loop in Python (measured on the wing rock with 10 substeps: 0.27–0.34 ms per
+    step, against about 2 µs for the compiled loop).
 
     Parameters
     ----------

@@ -640,6 +640,13 @@ def simulate(
     max_abs = _arrays.scalar("max_abs", max_abs)
     if not max_abs > 0:
         raise InvalidParameterError(f"max_abs: must be > 0 (inf for no limit), got {max_abs}")
+    objective = getattr(ctrl, "objective", None)
+    if u_pref is not None and objective is not None and not np.any(objective.W):
+        raise InvalidParameterError(
+            "u_pref",
+            "the controller's objective has W = 0, so a preferred u_c has no effect "
+            "(give it an Objective with W > 0)",
+        )
     from .models import NonlinearPlant
 
     if type(plant).__name__ == "NonlinearIOSystem":
@@ -647,13 +654,15 @@ def simulate(
     if isinstance(plant, NonlinearPlant) and (
         plant.f is not None or not isinstance(ctrl, _core.MimoStateFeedbackTMRAC)
     ):
-        if allow_nonminimum_phase or not isinstance(
-            ctrl, (StateFeedbackTMRAC, _core.MimoStateFeedbackTMRAC)
-        ):
+        if allow_nonminimum_phase:
+            raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
+        if not isinstance(ctrl, (StateFeedbackTMRAC, _core.MimoStateFeedbackTMRAC)):
             raise InvalidParameterError(
                 "plant", "a NonlinearPlant takes a state-feedback controller"
             )
-        return _simulate_python_plant(plant, ctrl, r, t_final, d, tube, record_every, u_pref)
+        return _simulate_python_plant(
+            plant, ctrl, r, t_final, d, tube, record_every, u_pref, max_abs, signals, progress
+        )
     if isinstance(ctrl, _core.MimoStateFeedbackTMRAC):
         if allow_nonminimum_phase:
             raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
@@ -1476,17 +1485,24 @@ def _signal_list_many(signals):
     return names
 
 
-def _simulate_python_plant(plant, ctrl, r, t_final, d, tube, record_every, u_pref):
+def _simulate_python_plant(
+    plant, ctrl, r, t_final, d, tube, record_every, u_pref, max_abs, signals, progress
+):
     """simulate() with a plant advanced in Python (NonlinearPlant by f, or any NonlinearPlant
     with a single-input controller): classical RK4, ``plant.substeps`` substeps, u + d held;
-    the controller steps through its bound ``step``."""
+    the controller steps through its bound ``step``. The result is the controller's kind
+    (the tube edges are not recorded: None)."""
+    mimo = isinstance(ctrl, _core.MimoStateFeedbackTMRAC)
+    known = _MIMO_SIGNALS if mimo else _SF_SIGNALS
+    wanted = set(known if signals is None else _signal_list(signals, known))
+    if progress is not None and not callable(progress):
+        raise InvalidParameterError("progress: expected a callable (done, total)")
     if u_pref is not None:
         raise InvalidParameterError("u_pref", "not taken with a plant simulated in Python")
     if plant.order != ctrl.order:
         raise InvalidParameterError(
             "plant", f"has order {plant.order} but the controller has order {ctrl.order}"
         )
-    mimo = isinstance(ctrl, _core.MimoStateFeedbackTMRAC)
     m = ctrl.inputs if mimo else 1
     n_steps = _steps(t_final, ctrl.dt)
     every, dt = int(record_every), ctrl.dt
@@ -1512,11 +1528,17 @@ def _simulate_python_plant(plant, ctrl, r, t_final, d, tube, record_every, u_pre
         rk = r_arr[0 if r_arr.shape[0] == 1 else k]
         if mimo and lo.shape[0]:
             ctrl.tube = (lo[0 if lo.shape[0] == 1 else k], hi[0 if hi.shape[0] == 1 else k])
+        if progress is not None and k % 1024 == 0:
+            progress(k, n_steps)
+        if not np.max(np.abs(x)) <= max_abs:
+            raise _core.SimulationError(f"step {k}: |x| exceeded max_abs = {max_abs!r}")
         u = ctrl.step(x, rk if mimo else float(rk[0]))
         if ctrl.status != _core.StepStatus.ok:
             raise _core.SimulationError(
                 f"step {k}: the controller refused its sample ({ctrl.status.name})"
             )
+        if not np.max(np.abs(u)) <= max_abs:
+            raise _core.SimulationError(f"step {k}: |u| exceeded max_abs = {max_abs!r}")
         if k % every == 0:
             for key in ("xr", "e", "ua", "uc", "omega", "theta", "theta_c"):
                 rec[key].append(np.array(getattr(ctrl, key), dtype=float))
@@ -1545,6 +1567,8 @@ def _simulate_python_plant(plant, ctrl, r, t_final, d, tube, record_every, u_pre
             x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         if not np.all(np.isfinite(x)):
             raise _core.SimulationError(f"step {k}: the closed loop diverged: non-finite x")
+    if progress is not None:
+        progress(n_steps, n_steps)
     out = {k: np.array(v) for k, v in rec.items()}
     if mimo:
         out["theta_c"] = out["theta_c"].reshape(rows, m, m)
@@ -1579,6 +1603,9 @@ def _simulate_python_plant(plant, ctrl, r, t_final, d, tube, record_every, u_pre
         inputs=m,
         record_every=every,
     )
-    values = {k: out.get(k) for k in _MIMO_SIGNALS}
+    if not mimo:  # a single-input controller's result, as the compiled loop gives it
+        out["S"] = out.pop("s")
+        del common["inputs"]
+    values = {k: out.get(k) if k in wanted else None for k in known}
     values["xr_lower"] = values["xr_upper"] = None
-    return MimoSimulationResult._of_run(common, values)
+    return (MimoSimulationResult if mimo else SimulationResult)._of_run(common, values)

@@ -57,10 +57,13 @@ void simulate(Plant& plant, MimoStateFeedbackTMRAC<N, M, Basis>& ctrl, Eigen::In
   const Eigen::Index every = options.record_every, rows_needed = recorded_rows(steps, options);
   const Eigen::Index n = ctrl.order(), m = ctrl.inputs(), p = ctrl.basis_size();
   if (plant.order() != n || plant.inputs() != m) {
-    throw InvalidParameter("plant", "has " + std::to_string(plant.order()) + " states and " +
-                                        std::to_string(plant.inputs()) +
-                                        " inputs but the controller has " + std::to_string(n) +
-                                        " and " + std::to_string(m));
+    auto count = [](Eigen::Index k, const char* what) {
+      return std::to_string(k) + " " + what + (k == 1 ? "" : "s");
+    };
+    throw InvalidParameter("plant", "has " + count(plant.order(), "state") + " and " +
+                                        count(plant.inputs(), "input") +
+                                        " but the controller has " + count(n, "state") + " and " +
+                                        count(m, "input"));
   }
   if (u_pref.rows() != 0) {
     if (!ctrl.tube_enabled()) {
