@@ -196,8 +196,21 @@ def test_memory_limit_counts_records_and_inputs(monkeypatch):
 
 def test_simulate_many_too_large_is_refused():
     plant, ctrl = _sf()
-    with pytest.raises(tmrac.InvalidParameterError, match="t_final: .*GiB"):
+    with pytest.raises(tmrac.InvalidParameterError, match="t_final: .*GiB") as info:
         tmrac.simulate_many(plant, [ctrl], 3.0, 1e9)
+    # No advice it cannot take: its constants cost one number per step too.
+    assert "give them as constants" not in str(info.value)
+    assert "simulate(record_every=" in str(info.value)
+
+
+def test_simulate_many_counts_the_metrics_records(monkeypatch):
+    """signals=() still keeps u and e per case for the metrics: counted."""
+    plant, ctrl = _sf()
+    n = 2 * 10**6  # 16 MB per number per step
+    # t, r, d: 3 numbers per step; u and e (n = 1): 2 more; 4.5 fit only without u and e
+    monkeypatch.setattr(tmrac.simulation, "MEMORY_LIMIT", 4.5 * 8 * n)
+    with pytest.raises(tmrac.InvalidParameterError, match="t_final"):
+        tmrac.simulate_many(plant, [ctrl], 3.0, n * ctrl.dt, signals=())
 
 
 # ---- item 5: a callable evaluated on the whole grid ------------------------------------------

@@ -375,9 +375,10 @@ def _widths(ctrl, plant_order, names):
     return sum(wide.get(k, 1) for k in names)
 
 
-def _require_memory(n_steps, rows, width, inputs, cases=1):
+def _require_memory(n_steps, rows, width, inputs, cases=1, batch=False):
     """Refuse, before anything is allocated, a run whose records (rows x width doubles, per
-    case) and per-step inputs (n_steps x inputs doubles) exceed ``memory_limit()``."""
+    case) and per-step inputs (n_steps x inputs doubles) exceed ``memory_limit()``;
+    ``batch``: simulate_many's, which keeps every input and every step."""
     records, per_step = 8 * rows * width * cases, 8 * n_steps * inputs
     need, limit = records + per_step, memory_limit()
     if need <= limit:
@@ -390,7 +391,13 @@ def _require_memory(n_steps, rows, width, inputs, cases=1):
         "record less: record_every=k keeps every k-th step, signals=[...] only "
         f"the signals named (the records take {gib(records)})"
     )
-    if per_step <= limit:
+    if batch:
+        advice = (
+            "simulate_many keeps every step of every case (the metrics' u and e included) and "
+            "its inputs one number per step, constants too: shorten t_final, run fewer cases "
+            "per call, or run a long case with simulate(record_every=...)"
+        )
+    elif per_step <= limit:
         advice = f"{record_less}; or shorten t_final"
     else:  # recording less would not be enough
         advice = (
@@ -1072,13 +1079,16 @@ def simulate_many(
 
     dt = controllers[0].dt
     n_steps = _steps(t_final, dt)
-    # Per case: the signals kept; shared: t, r, d and the band, one number per step each.
+    # Per case: the signals kept and the metrics' u and e; shared: t, r, d and the band, one
+    # number per step each.
+    order = max(p.order for p in plants)
     _require_memory(
         n_steps,
         n_steps,
-        _widths(controllers[0], max(p.order for p in plants), list(signals)),
+        _widths(controllers[0], order, list(signals)) + 1 + order,
         3 + 2 * (tube is not None),
         cases,
+        batch=True,
     )
     t = np.arange(n_steps) * dt
     R = _per_case("r", r, t, cases)
@@ -1420,7 +1430,7 @@ def _simulate_many_mimo(plants, controllers, r, t_final, d, tube, n_threads, sig
     width = sum(
         widths.get(k, n if k in ("x", "xr", "e", "xr_lower", "xr_upper") else m) for k in names
     )
-    _require_memory(n_steps, n_steps, width + n + m, 4 * m, cases)
+    _require_memory(n_steps, n_steps, width + n + m, 4 * m, cases, batch=True)
     nonlinear = [getattr(p, "W", None) is not None for p in plants]
     if any(nonlinear) and not all(nonlinear):
         raise InvalidParameterError("plants", "all linear or all NonlinearPlant")
