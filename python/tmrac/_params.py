@@ -360,10 +360,15 @@ def bind(kind, args, kwargs):
 
 
 def check_classical_objective(objective):
-    """An objective other than the paper's would be ignored without a tube: refuse it."""
+    """The terms of an objective that choose u_c (R_rate, W, u_pref, u_bound) would be
+    ignored without a tube: refuse them (R alone weighs u, harmless)."""
     from .objective import Objective
 
-    if objective is not None and objective != Objective():
+    default = Objective()
+    choosing = ("R_rate", "W", "u_pref", "u_bound")
+    if objective is not None and any(
+        not np.array_equal(getattr(objective, k), getattr(default, k)) for k in choosing
+    ):
         raise InvalidParameterError(
             "objective",
             "a classical controller (tube=None) has no u_c to choose: give a tube, or no objective",
