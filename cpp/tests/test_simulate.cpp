@@ -43,6 +43,19 @@ struct Storage {
   }
 };
 
+//! A per-step band that moves and a disturbance, on steps of h.
+struct MovingBand {
+  VectorXd lower, upper, d;
+  MovingBand(Eigen::Index steps, double h) : lower(steps), upper(steps), d(steps) {
+    for (Eigen::Index k = 0; k < steps; ++k) {
+      const double t = k * h;
+      lower(k) = -1.0 + 0.5 * std::sin(2.0 * t);
+      upper(k) = lower(k) + 1.0 + 0.5 * std::cos(3.0 * t);
+      d(k) = 0.2 * std::sin(5.0 * t);
+    }
+  }
+};
+
 VectorXd reference_signal(Eigen::Index steps, double h, double amplitude) {
   VectorXd r(steps);
   for (Eigen::Index k = 0; k < steps; ++k) r(k) = tt::reference(k * h, amplitude);
@@ -159,13 +172,8 @@ TEST_CASE("simulate: rows equal a hand-driven loop (per-step band and disturbanc
   for (tt::Case c : {tt::example1(), tt::three_state()}) {
     const Eigen::Index steps = 2500, n = c.A_r.rows();
     const VectorXd r = reference_signal(steps, c.p.dt, n == 1 ? 3.0 : 1.0);
-    VectorXd lower(steps), upper(steps), d(steps);
-    for (Eigen::Index k = 0; k < steps; ++k) {
-      const double t = k * c.p.dt;
-      lower(k) = -1.0 + 0.5 * std::sin(2.0 * t);
-      upper(k) = lower(k) + 1.0 + 0.5 * std::cos(3.0 * t);
-      d(k) = 0.2 * std::sin(5.0 * t);
-    }
+    const MovingBand band(steps, c.p.dt);
+    const VectorXd &lower = band.lower, &upper = band.upper, &d = band.d;
     const VectorXd x0 = VectorXd::Constant(n, 0.1);
     check_against_hand_loop<Eigen::Dynamic>(c, x0, r, lower, upper, d);
     if (n == 1) check_against_hand_loop<1>(c, x0, r, lower, upper, d);
@@ -317,13 +325,8 @@ TEST_CASE("simulate: inputs refilled window by window give the whole run's rows 
   const tt::Case c = tt::three_state();
   const Eigen::Index steps = 2500, n = 3, window = 700;
   const VectorXd r = reference_signal(steps, c.p.dt, 1.0);
-  VectorXd lower(steps), upper(steps), d(steps);
-  for (Eigen::Index k = 0; k < steps; ++k) {
-    const double t = k * c.p.dt;
-    lower(k) = -1.0 + 0.5 * std::sin(2.0 * t);
-    upper(k) = lower(k) + 1.0 + 0.5 * std::cos(3.0 * t);
-    d(k) = 0.2 * std::sin(5.0 * t);
-  }
+  MovingBand band(steps, c.p.dt);
+  VectorXd &lower = band.lower, &upper = band.upper, &d = band.d;
   tmrac::StateFeedbackTMRAC<> ctrl(tmrac::ReferenceModel(c.A_r, c.b_r), c.p);
   tmrac::LinearPlant<> plant(c.A, c.b, c.p.dt, VectorXd::Constant(n, 0.1));
   Storage whole(steps, n), parts(steps, n);

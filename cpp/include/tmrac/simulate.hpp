@@ -153,6 +153,19 @@ bool check_run_inputs(bool tube_enabled, Eigen::Index steps,
                       const Eigen::Ref<const Eigen::VectorXd>& upper,
                       const Eigen::Ref<const Eigen::VectorXd>& d);
 
+//! check_run_inputs and check_u_pref of a single-input run (`own`: the controller's band);
+//! true when a per-step band is given.
+template <class Ctrl>
+bool check_inputs(const Ctrl& ctrl, Eigen::Index span, const Eigen::Ref<const Eigen::VectorXd>& r,
+                  const Eigen::Ref<const Eigen::VectorXd>& lower,
+                  const Eigen::Ref<const Eigen::VectorXd>& upper,
+                  const Eigen::Ref<const Eigen::VectorXd>& d,
+                  const Eigen::Ref<const Eigen::VectorXd>& u_pref, const Band& own) {
+  const bool banded = check_run_inputs(ctrl.tube_enabled(), span, r, lower, upper, d);
+  check_u_pref(u_pref, span, ctrl.objective(), ctrl.tube_enabled(), lower, upper, own);
+  return banded;
+}
+
 //! A record field is either empty (not recorded) or rows x cols.
 template <class Record>
 void check_record(const Record& m, Eigen::Index rows, Eigen::Index cols, const char* name) {
@@ -252,9 +265,7 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
   window.start();
   const Band own = ctrl.band();
   auto check_inputs = [&, span = window.span()](Eigen::Index = 0) {
-    const bool banded = detail::check_run_inputs(ctrl.tube_enabled(), span, r, lower, upper, d);
-    detail::check_u_pref(u_pref, span, ctrl.objective(), ctrl.tube_enabled(), lower, upper, own);
-    return banded;
+    return detail::check_inputs(ctrl, span, r, lower, upper, d, u_pref, own);
   };
   const bool banded = check_inputs();
   auto rows = [&](const auto& m, Eigen::Index cols, const char* name) {
@@ -369,9 +380,7 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
   window.start();
   const Band own = ctrl.band();
   auto check_inputs = [&, span = window.span()](Eigen::Index = 0) {
-    const bool banded = detail::check_run_inputs(ctrl.tube_enabled(), span, r, lower, upper, d);
-    detail::check_u_pref(u_pref, span, ctrl.objective(), ctrl.tube_enabled(), lower, upper, own);
-    return banded;
+    return detail::check_inputs(ctrl, span, r, lower, upper, d, u_pref, own);
   };
   const bool banded = check_inputs();
   auto rows = [&](const auto& m, Eigen::Index cols, const char* name) {
