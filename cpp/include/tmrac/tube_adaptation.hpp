@@ -70,6 +70,7 @@ class TubeAdaptation {
         u_max_(p.u_max),
         limited_(std::isfinite(p.u_max)),
         hedge_on_(p.hedge && std::isfinite(p.u_max)),
+        paper_(paper(p.objective)),
         objective_(p.objective),
         u_pref0_(p.objective.u_pref) {
     if (p.tube) check::band(p.band.lower, p.band.upper, "tube");
@@ -98,8 +99,7 @@ class TubeAdaptation {
         u_max_(o.u_max_),
         limited_(o.limited_),
         hedge_on_(o.hedge_on_),
-        objective_(o.objective_),
-        u_pref0_(o.u_pref0_),
+        paper_(o.paper_),
         eta_(o.eta_),
         theta_(o.theta_),
         S_(o.S_),
@@ -110,7 +110,9 @@ class TubeAdaptation {
         uc_(o.uc_),
         u_cmd_(o.u_cmd_),
         hedge_(o.hedge_),
-        lost_(o.lost_) {}
+        lost_(o.lost_),
+        objective_(o.objective_),
+        u_pref0_(o.u_pref0_) {}
 
   //! Signals of one step from omega and S, for reference r after u_prev; no state changes.
   //! Returns u, limited to |u| <= u_max; not finite if the command is not, or if a
@@ -125,11 +127,16 @@ class TubeAdaptation {
     law_.gains(eta_, theta_);  // recorded; v below does not wait for it
     v_ = law_.response(omega, Sdz);
     theta_c_ = gain_.value();
+    // The paper's objective takes tube.hpp's clamp (objective_argmin's result for it) without
+    // reading the objective: a step of today's configurations does what it did before §10.
     if (tube_ && !second_) {
-      uc_ = objective_argmin(objective_, v_, 1.0 + theta_c_, u_prev, r, band_);
+      const double g = 1.0 + theta_c_;
+      uc_ = paper_ ? tube_argmin(v_, g, band_)
+                   : objective_argmin(objective_, v_, g, u_prev, r, band_);
       ua_ = v_ + theta_c_ * uc_;
     } else if (tube_) {
-      uc_ = objective_argmin(objective_, v_, 1.0, u_prev, r, band_);  // (16): clamp(-u_a)
+      uc_ = paper_ ? tube_argmin(v_, 1.0, band_)  // (16): clamp(-u_a)
+                   : objective_argmin(objective_, v_, 1.0, u_prev, r, band_);
       ua_ = v_;
     } else {
       uc_ = 0.0;
@@ -138,7 +145,7 @@ class TubeAdaptation {
     u_cmd_ = ua_ + uc_;
     hedge_ = 0.0;
     lost_ = false;
-    if (objective_.argmin && tube_ && !(uc_ >= band_.lower && uc_ <= band_.upper)) {
+    if (!paper_ && objective_.argmin && tube_ && !(uc_ >= band_.lower && uc_ <= band_.upper)) {
       return std::numeric_limits<double>::quiet_NaN();  // the caller refuses the step
     }
     // Without a limit u is the command itself (the clamp would lengthen u's latency chain);
@@ -189,6 +196,7 @@ class TubeAdaptation {
     detail::check_objective(o, band_, tube_);
     objective_ = o;
     u_pref0_ = o.u_pref;
+    paper_ = paper(o);
   }
   const Objective& objective() const noexcept { return objective_; }
 
@@ -231,6 +239,11 @@ class TubeAdaptation {
   template <int>
   friend class TubeAdaptation;
 
+  //! The paper's J = R u^2 (any R > 0), whose minimiser is tube_argmin's clamp.
+  static bool paper(const Objective& o) noexcept {
+    return !o.argmin && o.effort_only() && !(o.u_bound < std::numeric_limits<double>::infinity());
+  }
+
   //! u_cmd_ limited to |u| <= u_max, the hedge and lost_ set; NaN for a non-finite command.
   double limit() noexcept {
     const double u = std::clamp(u_cmd_, -u_max_, u_max_);
@@ -265,13 +278,15 @@ class TubeAdaptation {
   double u_max_ = std::numeric_limits<double>::infinity();
   bool limited_ = false;   // u_max finite
   bool hedge_on_ = false;
-  Objective objective_;
-  double u_pref0_ = 0.0;  // the objective's own u_pref, restored by reset()
+  bool paper_ = true;  // paper(objective_): the step takes tube_argmin
   Regressor eta_, theta_;
   // Sdz_: dz(S), the dead-zoned S that advance() feeds theta_c.
   double S_ = 0.0, Sdz_ = 0.0, v_ = 0.0, theta_c_ = 0.0, ua_ = 0.0, uc_ = 0.0;
   double u_cmd_ = 0.0, hedge_ = 0.0;
   bool lost_ = false;  // the command exceeded the limit by more than control_lost_factor u_max
+  // Last: read by the step only for objectives other than the paper's.
+  Objective objective_;
+  double u_pref0_ = 0.0;  // the objective's own u_pref, restored by reset()
 };
 
 //! The accessors every controller forwards to its TubeAdaptation (CRTP:
