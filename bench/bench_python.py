@@ -964,13 +964,15 @@ def bench_mimo(quick):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
+    ap.add_argument("--mimo", action="store_true", help="only the MIMO Example 3 part")
     args = ap.parse_args(argv)
     header()
     t0 = time.perf_counter()
-    for n in (1, 4):
-        bench_simulate(Problem(n), args.quick)
-    bench_binding(args.quick)
-    bench_many(args.quick)
+    if not args.mimo:
+        for n in (1, 4):
+            bench_simulate(Problem(n), args.quick)
+        bench_binding(args.quick)
+        bench_many(args.quick)
     bench_mimo(args.quick)
     print(
         f"\nbench_python: {time.perf_counter() - t0:.0f} s, load average now "

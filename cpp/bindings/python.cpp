@@ -38,6 +38,19 @@ using SFN = tmrac::StateFeedbackTMRAC<N>;
 template <int N>
 using OFN = tmrac::OutputFeedbackTMRAC<N, kDyn>;
 
+//! Whether a controller of Held's dynamic alternative fits the fixed one, Fixed (by
+//! order; a MIMO controller also by its inputs, and only without basis functions: phi's
+//! sums over x run in another order at a fixed n).
+template <class C, class Fixed>
+bool fits(const C& c, Eigen::Index order, const Fixed*) {
+  return c.order() == order;
+}
+template <int N, int M, class B>
+bool fits(const tmrac::MimoStateFeedbackTMRAC<kDyn, kDyn, B>& c, Eigen::Index,
+          const tmrac::MimoStateFeedbackTMRAC<N, M, B>*) {
+  return c.order() == N && c.inputs() == M && c.basis_size() == 0;
+}
+
 //! A controller held at its fixed order when it is one of Orders, else at
 //! Eigen::Dynamic, so every call from Python (step, simulate) runs fixed-size code.
 template <template <int> class C, int... Orders>
@@ -47,8 +60,10 @@ struct Held {
   std::atomic<bool> busy{false};  // a changing call (step, simulate, reset, ...) is running
 
   explicit Held(C<kDyn>&& dyn) : v(std::move(dyn)) {
-    const Eigen::Index n = std::get<0>(v).order();
-    ((n == Orders ? (void)(v = C<Orders>(std::get<0>(v))) : (void)0), ...);
+    const C<kDyn>& d = std::get<0>(v);
+    const bool fit[] = {false, fits(d, Orders, static_cast<const C<Orders>*>(nullptr))...};
+    std::size_t i = 1;  // after a conversion v no longer holds d: the tests come first
+    ((fit[i++] ? (void)(v = C<Orders>(std::get<0>(v))) : (void)0), ...);
     ready = true;
   }
   Held(Held&& o) noexcept : v(std::move(o.v)), ready(o.ready) {}
@@ -96,10 +111,15 @@ struct Held {
 // and each bound order costs wheel build time.
 using HSF = Held<SFN, 1, 2, 3, 4, 5, 6, 7, 8>;
 using HOF = Held<OFN, 1, 2, 3, 4>;
-// MIMO at dynamic sizes: its step is dominated by the m x m QP, not by the order.
+// MIMO at dynamic sizes, and MSF<4> = <4, 2> (Example 3's size, the common small case):
+// its reference model, box QP (m x m) and u_a/Θ_c updates at fixed size, 1.6x faster in
+// simulate. The regressor (n + m) stays at Eigen::Dynamic (StandardBasis) in both, and the
+// other sums have at most 4 terms (2 inputs, 4 states), which Eigen adds in the same order at
+// either size: a run is the dynamic controller's bit for bit (checked in bench/mimo_sim_bench
+// over the options). With basis functions (p > 0) it stays dynamic: see fits().
 template <int N>
-using MSF = tmrac::MimoStateFeedbackTMRAC<N, kDyn, tmrac::StandardBasis>;
-using HMS = Held<MSF>;
+using MSF = tmrac::MimoStateFeedbackTMRAC<N, N == kDyn ? kDyn : 2, tmrac::StandardBasis>;
+using HMS = Held<MSF, 4>;
 template <class H>
 constexpr bool kSF = std::is_same_v<H, HSF>;
 

@@ -56,6 +56,10 @@ class MimoZoh {
     x_ = next_ = Vector::Zero(A.rows());
     drive_ = Vector::Zero(A.rows());
   }
+  //! The same pair and state at other compile-time sizes (the caller checks them).
+  template <int N2, int M2>
+  explicit MimoZoh(const MimoZoh<N2, M2>& o)
+      : Phi_(o.Phi()), Gamma_(o.Gamma()), x_(o.state()), next_(o.state()), drive_(o.state()) {}
 
   Eigen::Index order() const noexcept { return x_.size(); }
   Eigen::Index inputs() const noexcept { return Gamma_.cols(); }
@@ -283,6 +287,75 @@ class MimoStateFeedbackTMRAC {
     reset();
   }
 
+  //! The same controller, state and last signals at other compile-time sizes (fixed <->
+  //! dynamic); throws InvalidParameter if a size differs. Allocates.
+  template <int N2, int M2>
+  explicit MimoStateFeedbackTMRAC(const MimoStateFeedbackTMRAC<N2, M2, Basis>& o)
+      : basis_(o.basis_),
+        setup_(o.setup_),
+        n_((check::order<N>(o.n_, "A_r"), o.n_)),
+        m_((check::order<M>(o.m_, "B_r"), o.m_)),
+        p_(o.p_),
+        ref_(o.ref_),
+        qp_(o.m_),
+        dt_(o.dt_),
+        tube_(o.tube_),
+        second_(o.second_),
+        dead_zone_(o.dead_zone_),
+        hedge_on_(o.hedge_on_),
+        limited_(o.limited_),
+        robust_(o.robust_),
+        PB_(o.PB_),
+        R_(o.R_),
+        G_(o.G_),
+        RG_(o.RG_),
+        H_(o.H_),
+        R_rate_(o.R_rate_),
+        W_(o.W_),
+        RR_(o.RR_),
+        objective_(o.objective_),
+        scalar_(o.scalar_),
+        u_pref_(o.u_pref_),
+        pref_(o.pref_),
+        theta_c0_(o.theta_c0_),
+        theta_c_(o.theta_c_),
+        theta_c_state_(o.theta_c_state_),
+        step_gain_c_(o.step_gain_c_),
+        lower_(o.lower_),
+        upper_(o.upper_),
+        u_max_(o.u_max_),
+        xr0_(o.xr0_),
+        status_(o.status_),
+        x_in_(o.x_in_),
+        e_(o.e_),
+        xr_(o.xr_),
+        omega_(o.omega_),
+        eta_(o.eta_),
+        theta_(o.theta_),
+        s_(o.s_),
+        sdz_(o.sdz_),
+        v_(o.v_),
+        ua_(o.ua_),
+        uc_(o.uc_),
+        u_cmd_(o.u_cmd_),
+        u_(o.u_),
+        hedge_(o.hedge_),
+        f_(o.f_),
+        Rv_(o.Rv_),
+        ur_(o.ur_),
+        u_step_(o.u_step_),
+        lost_(o.lost_),
+        qp_tried_(o.qp_tried_) {
+    for (Eigen::Index j = 0; j < m_; ++j) {
+      const Law law(o.law(j));
+      if constexpr (M == Eigen::Dynamic) {
+        laws_.push_back(law), gains_.push_back(o.gain(j));
+      } else {
+        laws_[static_cast<std::size_t>(j)] = law, gains_[static_cast<std::size_t>(j)] = o.gain(j);
+      }
+    }
+  }
+
   //! One step at t_k: reads x_k and r_k (m entries), returns u_k (held until the next
   //! step). A bad sample returns the last good u and leaves every state untouched.
   template <class DX, class DR>
@@ -456,6 +529,9 @@ class MimoStateFeedbackTMRAC {
   const Square& theta_c_state() const noexcept { return theta_c_state_; }
 
  private:
+  template <int, int, class>
+  friend class MimoStateFeedbackTMRAC;
+
   using Laws = std::conditional_t<M == Eigen::Dynamic, std::vector<Law>,
                                   std::array<Law, static_cast<std::size_t>(M < 1 ? 1 : M)>>;
   using CGains =
