@@ -4,7 +4,9 @@
 1. configures and builds the C++ targets with CMake into build/bench (Release, -O3,
    -DTMRAC_BUILD_BENCH=ON; incremental after the first run),
 2. runs bench/step_bench (C++ step cost vs flop and latency floors; then the MIMO step of
-   SPEC §9, its u_c QP's share and worst case),
+   SPEC §9, its u_c QP's share and worst case), and bench/mimo_sim_bench (where a step of
+   Python's MIMO simulate goes; the binding's held <4, 2> controller bit for bit against the
+   dynamic one),
 3. runs bench/rt_loop (1 kHz / 10 kHz real-time loop, 3 s per run),
 4. runs bench/bench_python.py (tmrac.simulate vs plain Python, NumPy, python-control,
    solve_ivp; ctrl.step binding floor; simulate_many threads; MIMO Example 3 vs plain Python
@@ -14,7 +16,8 @@ Installs `control` and `scipy` with pip if either is missing. No timing asserts.
 
 Options: --native also builds and runs step_bench with -march=native; --quick uses fewer
 repetitions; --only {cpp,rt,python} runs one part; --build-dir DIR builds there instead of
-build/bench (and writes results.txt there).
+build/bench (and writes results.txt there); --siso-base COMMIT also runs bench/siso_compare.py
+(the SISO step of this tree against COMMIT's, e.g. 2938b98, the tree before MIMO).
 """
 
 from __future__ import annotations
@@ -110,7 +113,8 @@ def build(native):
         f"-DTMRAC_BENCH_NATIVE={'ON' if native else 'OFF'}",
     ]
     run(cfg)
-    targets = ["step_bench", "rt_loop", "basis_bench"] + (["step_bench_native"] if native else [])
+    targets = ["step_bench", "rt_loop", "basis_bench", "mimo_sim_bench"]
+    targets += ["step_bench_native"] if native else []
     run(["cmake", "--build", BUILD, "-j", str(min(2, os.cpu_count() or 1)), "--target", *targets])
 
 
@@ -124,6 +128,11 @@ def main():
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
     ap.add_argument("--only", choices=("cpp", "rt", "python"), help="run one part")
     ap.add_argument("--build-dir", help="CMake build directory (default: build/bench)")
+    ap.add_argument(
+        "--siso-base",
+        metavar="COMMIT",
+        help="also bench/siso_compare.py: the SISO step against COMMIT's (builds it; minutes)",
+    )
     args = ap.parse_args()
     if args.build_dir:
         global BUILD
@@ -147,6 +156,16 @@ def main():
             phase(
                 "C++ step cost: step_bench_native (-march=native)",
                 lambda: run([exe("step_bench_native"), *reps]),
+            )
+        phase(
+            "C++ MIMO simulate, its parts: mimo_sim_bench",
+            lambda: run([exe("mimo_sim_bench"), "10" if args.quick else "30"]),
+        )
+        if args.siso_base:
+            script = [sys.executable, os.path.join(ROOT, "bench", "siso_compare.py")]
+            phase(
+                f"C++ SISO step vs {args.siso_base}: siso_compare.py",
+                lambda: run(script + ["--base", args.siso_base]),
             )
     if args.only in (None, "rt"):
         secs = ["--seconds", "1.5" if args.quick else "3"]

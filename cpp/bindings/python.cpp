@@ -112,11 +112,12 @@ struct Held {
 using HSF = Held<SFN, 1, 2, 3, 4, 5, 6, 7, 8>;
 using HOF = Held<OFN, 1, 2, 3, 4>;
 // MIMO at dynamic sizes, and MSF<4> = <4, 2> (Example 3's size, the common small case):
-// its reference model, box QP (m x m) and u_a/Θ_c updates at fixed size, 1.6x faster in
-// simulate. The regressor (n + m) stays at Eigen::Dynamic (StandardBasis) in both, and the
-// other sums have at most 4 terms (2 inputs, 4 states), which Eigen adds in the same order at
-// either size: a run is the dynamic controller's bit for bit (checked in bench/mimo_sim_bench
-// over the options). With basis functions (p > 0) it stays dynamic: see fits().
+// its reference model, box QP (m x m) and u_a/Θ_c updates at fixed size, 2.6x faster in
+// simulate (bench/README.md). The regressor (n + m) stays at Eigen::Dynamic (StandardBasis)
+// in both, and the other sums have at most 4 terms (2 inputs, 4 states), which Eigen adds in
+// the same order at either size: a run is the dynamic controller's bit for bit (checked in
+// bench/mimo_sim_bench over the options). With basis functions (p > 0) it stays dynamic:
+// see fits().
 template <int N>
 using MSF = tmrac::MimoStateFeedbackTMRAC<N, N == kDyn ? kDyn : 2, tmrac::StandardBasis>;
 using HMS = Held<MSF, 4>;
