@@ -12,6 +12,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "tmrac/errors.hpp"
 #include "tmrac/hot.hpp"
@@ -145,36 +146,42 @@ class BoxQP {
       z_(i) = p[i] == at_lower ? lower(i) : (p[i] == at_upper ? upper(i) : 0.0);
     }
     const double s = h_scale_ > 0.0 ? h_scale_ : 1.0;
-    K_ = H;
     rhs_.noalias() = H * z_;  // (a product under a minus would take a temporary)
     rhs_ = -rhs_ - f;
     for (Eigen::Index i = 0; i < m; ++i) {
-      if (p[i] == free) continue;
-      K_.row(i).setZero();
-      K_.col(i).setZero();
-      K_(i, i) = s;
-      rhs_(i) = s * z_(i);
-    }
-    ldlt_.compute(K_);
-    // K = P^T L D L^T P solved by plain loops (the same sums at fixed and dynamic sizes,
-    // which Eigen's triangular solvers do not promise), zero pivots dropped.
-    const auto& LD = ldlt_.matrixLDLT();
-    rhs_ = ldlt_.transpositionsP() * rhs_;
-    for (Eigen::Index i = 1; i < m; ++i) {
-      double acc = rhs_(i);
-      for (Eigen::Index j = 0; j < i; ++j) acc -= LD(i, j) * rhs_(j);
-      rhs_(i) = acc;
+      if (p[i] != free) rhs_(i) = s * z_(i);
     }
     const double pivot_floor = box_qp_pivot_tolerance * s;
-    for (Eigen::Index i = 0; i < m; ++i) {
-      rhs_(i) = std::abs(LD(i, i)) > pivot_floor ? rhs_(i) / LD(i, i) : 0.0;
+    if constexpr (M == 2) {
+      solve2(H, p, s, pivot_floor);
+    } else {
+      K_ = H;
+      for (Eigen::Index i = 0; i < m; ++i) {
+        if (p[i] == free) continue;
+        K_.row(i).setZero();
+        K_.col(i).setZero();
+        K_(i, i) = s;
+      }
+      ldlt_.compute(K_);
+      // K = P^T L D L^T P solved by plain loops (the same sums at fixed and dynamic sizes,
+      // which Eigen's triangular solvers do not promise), zero pivots dropped.
+      const auto& LD = ldlt_.matrixLDLT();
+      rhs_ = ldlt_.transpositionsP() * rhs_;
+      for (Eigen::Index i = 1; i < m; ++i) {
+        double acc = rhs_(i);
+        for (Eigen::Index j = 0; j < i; ++j) acc -= LD(i, j) * rhs_(j);
+        rhs_(i) = acc;
+      }
+      for (Eigen::Index i = 0; i < m; ++i) {
+        rhs_(i) = std::abs(LD(i, i)) > pivot_floor ? rhs_(i) / LD(i, i) : 0.0;
+      }
+      for (Eigen::Index i = m - 2; i >= 0; --i) {
+        double acc = rhs_(i);
+        for (Eigen::Index j = i + 1; j < m; ++j) acc -= LD(j, i) * rhs_(j);
+        rhs_(i) = acc;
+      }
+      z_ = ldlt_.transpositionsP().transpose() * rhs_;
     }
-    for (Eigen::Index i = m - 2; i >= 0; --i) {
-      double acc = rhs_(i);
-      for (Eigen::Index j = i + 1; j < m; ++j) acc -= LD(j, i) * rhs_(j);
-      rhs_(i) = acc;
-    }
-    z_ = ldlt_.transpositionsP().transpose() * rhs_;
     for (Eigen::Index i = 0; i < m; ++i) {  // exactly at their bounds ((s b) / s may round)
       if (p[i] != free) z_(i) = p[i] == at_lower ? lower(i) : upper(i);
     }
@@ -207,6 +214,32 @@ class BoxQP {
       best_ = z_;
     }
     return violation <= 1.0;
+  }
+
+  //! The m = 2 case of the above, z_ from rhs_: Eigen's LDLT of the 2 x 2 K operation for
+  //! operation (its lower triangle, the larger |diagonal| first; a zero pivot there ends it,
+  //! as Eigen's does) and the same substitutions, without Eigen's general loops (the QP is
+  //! half of a MIMO step at m = 2). Bit for bit the general path: test_box_qp's fixed <2>
+  //! vs dynamic and bench/mimo_sim_bench compare them.
+  template <class DH>
+  void solve2(const Eigen::MatrixBase<DH>& H, const Pattern& p, double s,
+              double pivot_floor) noexcept {
+    const bool f0 = p[0] == free, f1 = p[1] == free;
+    double d0 = f0 ? H(0, 0) : s, d1 = f1 ? H(1, 1) : s, l = f0 && f1 ? H(1, 0) : 0.0;
+    const bool swap = std::abs(d1) > std::abs(d0);
+    if (swap) std::swap(d0, d1);
+    if (std::abs(d0) > 0.0) {
+      l = l / d0;
+      d1 -= l * (d0 * l);
+    }
+    double r0 = rhs_(0), r1 = rhs_(1);
+    if (swap) std::swap(r0, r1);
+    r1 -= l * r0;
+    r0 = std::abs(d0) > pivot_floor ? r0 / d0 : 0.0;
+    r1 = std::abs(d1) > pivot_floor ? r1 / d1 : 0.0;
+    r0 -= l * r1;
+    if (swap) std::swap(r0, r1);
+    z_(0) = r0, z_(1) = r1;
   }
 
   Matrix K_;
