@@ -234,11 +234,29 @@ bool stop_requested(void* data, Eigen::Index) {
   return PyErr_CheckSignals() != 0;  // leaves the handler's exception (KeyboardInterrupt) set
 }
 
-tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs, Progress* progress) {
+//! A windowed run's refill (the GIL released): Python's refill(first, count) rewrites the input
+//! windows in place; an exception it raises stops the run (Interrupted) and is raised.
+bool refill_inputs(void* refill, Eigen::Index first, Eigen::Index count) {
+  py::gil_scoped_acquire gil;
+  try {
+    py::handle(static_cast<PyObject*>(refill))(first, count);
+    return true;
+  } catch (py::error_already_set& e) {
+    e.restore();
+    return false;
+  }
+}
+
+//! refill: None, or called as refill_inputs says for windows of `window` steps of a run of
+//! `steps` (the caller keeps it alive for the run).
+tmrac::SimulationOptions options(Eigen::Index record_every, double max_abs, Progress* progress,
+                                 Eigen::Index steps = -1, py::handle refill = py::none(),
+                                 Eigen::Index window = 0) {
   tmrac::SimulationOptions o;
   o.progress = progress ? &progress->steps : nullptr;
   o.stop = &stop_requested, o.stop_data = progress;
-  o.record_every = record_every, o.max_abs = max_abs;
+  o.record_every = record_every, o.max_abs = max_abs, o.steps = steps;
+  if (!refill.is_none()) o.refill = &refill_inputs, o.refill_data = refill.ptr(), o.window = window;
   tmrac::detail::check_options(o);
   return o;
 }
@@ -250,7 +268,7 @@ struct Run {
   bool allow_nonminimum_phase;
   tmrac::SimulationOptions opt;
   const tmrac::StateSpace* modelled;
-  const VectorXd* u_pref = nullptr;  // per-step preferred u_c (SPEC §10), or none
+  const CRefV* u_pref = nullptr;  // per-step preferred u_c (SPEC §10), or none
 };
 
 //! Runs simulate() on the held controller, with the plant at the same fixed order
@@ -260,7 +278,7 @@ void run_held(H& held, const Run& p, const CRefV& r, const CRefV& lo, const CRef
               const CRefV& d, RecordOf<H>& rec) {
   held.visit([&](auto& ctrl) {
     static const VectorXd none;
-    const VectorXd& u_pref = p.u_pref ? *p.u_pref : none;
+    const CRefV& u_pref = p.u_pref ? *p.u_pref : CRefV(none);
     auto go = [&](auto& plant) {
       if constexpr (kSF<H>) tmrac::simulate(plant, ctrl, r, lo, hi, d, rec, p.opt, u_pref);
       else
@@ -526,23 +544,51 @@ py::class_<P> bind_parameters(py::module_& m, const char* name) {
       .def_readwrite("objective", &P::objective);
 }
 
+//! A step's scalar input: a Python or numpy real number (not a bool, string, None or complex,
+//! which pybind11 would reject with a list of overloads or take silently), else
+//! InvalidParameter naming it.
+double real(py::handle v, const char* name) {
+  if (PyFloat_Check(v.ptr())) return PyFloat_AS_DOUBLE(v.ptr());
+  const bool integer = PyLong_Check(v.ptr()) && !PyBool_Check(v.ptr());
+  const bool numpy_real = !integer && py::hasattr(v, "dtype") && py::hasattr(v, "ndim") &&
+                          v.attr("ndim").cast<int>() == 0 &&
+                          std::string("fiu").find(v.attr("dtype").attr("kind").cast<char>()) !=
+                              std::string::npos;
+  if (!integer && !numpy_real) {
+    const auto type = py::str(py::type::handle_of(v).attr("__name__")).cast<std::string>();
+    throw tmrac::InvalidParameter(name, "expected a real number, got " + type);
+  }
+  return v.cast<double>();
+}
+
+//! x as a C-contiguous float64 array if it holds real numbers (not strings, bools, complex
+//! numbers or objects, which numpy's cast would take or garble), else InvalidParameter.
+py::array_t<double, py::array::c_style> real_array(py::handle x, const char* name) {
+  if (x.is_none()) throw tmrac::InvalidParameter(name, "expected real numbers, got None");
+  const py::array raw = py::array::ensure(x);  // its own dtype
+  if (!raw) {
+    PyErr_Clear();
+    const auto type = py::str(py::type::handle_of(x).attr("__name__")).cast<std::string>();
+    throw tmrac::InvalidParameter(name, "expected real numbers, got " + type);
+  }
+  const char kind = raw.dtype().kind();
+  if (kind != 'f' && kind != 'i' && kind != 'u') {
+    throw tmrac::InvalidParameter(name, "expected real numbers, got an array of " +
+                                            py::str(raw.dtype()).cast<std::string>());
+  }
+  return py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(raw);
+}
+
 //! step(x, r) of state feedback: a native float64 vector is read in place (pybind11's array
 //! and Eigen casters cost more than the step); anything else goes through numpy's conversion.
-double step_state(HSF& h, py::handle x, double r) {
-  auto bad = [&](const std::string& got) {  // built only for an error: step allocates nothing
-    return tmrac::InvalidParameter("x", "expected " + std::to_string(h.order()) + " " + got);
-  };
-  if (x.is_none()) throw bad("floats, got None");
+double step_state(HSF& h, py::handle x, py::handle r_in) {
+  const double r = real(r_in, "r");
   return h.visit([&](auto& c) {
     using State = typename std::decay_t<decltype(c)>::State;
     const Eigen::Index n = c.order();
     if (const double* data = float64_vector(x, n))
       return c.step(Eigen::Map<const State>(data, n), r);
-    const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(x);
-    if (!a) {
-      PyErr_Clear();
-      throw bad("floats, got " + py::type::handle_of(x).attr("__name__").cast<std::string>());
-    }
+    const auto a = real_array(x, "x");
     if (a.ndim() != 1 || a.shape(0) != n) {
       std::string shape = "(";
       for (py::ssize_t i = 0; i < a.ndim(); ++i)
@@ -612,9 +658,9 @@ py::dict simulate_mimo(HMS& held, const MatrixXd& A, const MatrixXd& B, const Ve
                        Eigen::Index steps, const CRefRM& r, const CRefRM& lo, const CRefRM& hi,
                        const CRefRM& d, Eigen::Index every, double max_abs,
                        const std::vector<std::string>& signals, Progress* progress,
-                       const tmrac::RowMatrix& u_pref, const MatrixXd& W,
-                       const tmrac::BasisSpec& basis, int substeps) {
-  const auto opt = options(every, max_abs, progress);
+                       const CRefRM& u_pref, const MatrixXd& W, const tmrac::BasisSpec& basis,
+                       int substeps, py::handle refill, Eigen::Index window) {
+  const auto opt = options(every, max_abs, progress, steps, refill, window);
   const py::ssize_t rows = tmrac::recorded_rows(steps, opt);
   const Eigen::Index n = held.order(), m = inputs(held), p = basis_size(held);
   MimoPointers ptr{};
@@ -701,11 +747,11 @@ py::dict simulate_many_mimo(const std::vector<HMS*>& ctrls, const std::vector<Ma
 template <class F>
 decltype(auto) with_vector(py::handle x, Eigen::Index n, const char* name, F&& f) {
   if (const double* data = float64_vector(x, n)) return f(Eigen::Map<const VectorXd>(data, n));
-  using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
-  const auto a = x.is_none() ? Array() : Array::ensure(x);
-  if (!a) PyErr_Clear();
-  if (!a || a.ndim() != 1 || a.shape(0) != n)
-    throw tmrac::InvalidParameter(name, "expected " + std::to_string(n) + " floats");
+  const auto a = real_array(x, name);
+  if (a.ndim() != 1 || a.shape(0) != n) {
+    throw tmrac::InvalidParameter(name, "expected " + std::to_string(n) + " number" +
+                                            (n == 1 ? "" : "s"));
+  }
   return f(Eigen::Map<const VectorXd>(a.data(), n));
 }
 
@@ -925,7 +971,10 @@ PYBIND11_MODULE(_core, m) {
          py::arg("A_r"), py::arg("b_r"), py::arg("c_r"), py::arg("order"), py::arg("params"))
       .def(
           "step",
-          [](HOF& h, double y, double r) { return h.visit([&](auto& c) { return c.step(y, r); }); },
+          [](HOF& h, py::handle y, py::handle r) {
+            const double yv = real(y, "y"), rv = real(r, "r");
+            return h.visit([&](auto& c) { return c.step(yv, rv); });
+          },
           py::arg("y"), py::arg("r"),
           "u for the measured output y and reference r; advances the controller (SPEC §5).");
 
@@ -933,41 +982,41 @@ PYBIND11_MODULE(_core, m) {
       "simulate_state_feedback",
       [](HSF& ctrl, const MatrixXd& A, const VectorXd& b, const VectorXd& x0, const CRefV& r,
          const CRefV& lower, const CRefV& upper, const CRefV& d, Eigen::Index every, double max_abs,
-         const std::vector<std::string>& signals, Progress* progress, const VectorXd& u_pref,
-         Eigen::Index steps) {
+         const std::vector<std::string>& signals, Progress* progress, const CRefV& u_pref,
+         Eigen::Index steps, py::handle refill, Eigen::Index window) {
         static const VectorXd none;
-        Run p{A, b, none, x0, false, options(every, max_abs, progress), nullptr, &u_pref};
-        p.opt.steps = steps;
+        Run p{A,       b,      none,
+              x0,      false,  options(every, max_abs, progress, steps, refill, window),
+              nullptr, &u_pref};
         return simulate_one(ctrl, p, r, lower, upper, d, signals);
       },
       py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("x0"), py::arg("r"), py::arg("lower"),
       py::arg("upper"), py::arg("d"), py::arg("record_every"), py::arg("max_abs"),
       py::arg("signals"), py::arg("progress") = nullptr, py::arg("u_pref") = VectorXd(),
-      py::arg("steps") = -1);
+      py::arg("steps") = -1, py::arg("refill") = py::none(), py::arg("window") = 0);
   m.def(
       "simulate_output_feedback",
       [](HOF& ctrl, const MatrixXd& A, const VectorXd& b, const VectorXd& c, const VectorXd& x0,
          const CRefV& r, const CRefV& lower, const CRefV& upper, const CRefV& d, bool allow_nmp,
          Eigen::Index every, double max_abs, const std::vector<std::string>& signals,
          const MatrixXd& A_m, const VectorXd& b_m, const VectorXd& c_m, Progress* progress,
-         const VectorXd& u_pref, Eigen::Index steps) {
+         const CRefV& u_pref, Eigen::Index steps, py::handle refill, Eigen::Index window) {
         const tmrac::StateSpace modelled{A_m, b_m, c_m};
         Run p{A,
               b,
               c,
               x0,
               allow_nmp,
-              options(every, max_abs, progress),
+              options(every, max_abs, progress, steps, refill, window),
               A_m.size() ? &modelled : nullptr,
               &u_pref};
-        p.opt.steps = steps;
         return simulate_one(ctrl, p, r, lower, upper, d, signals);
       },
       py::arg("ctrl"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"), py::arg("r"),
       py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("allow_nonminimum_phase"),
       py::arg("record_every"), py::arg("max_abs"), py::arg("signals"), py::arg("A_m"),
       py::arg("b_m"), py::arg("c_m"), py::arg("progress") = nullptr, py::arg("u_pref") = VectorXd(),
-      py::arg("steps") = -1);
+      py::arg("steps") = -1, py::arg("refill") = py::none(), py::arg("window") = 0);
   auto def_many = [&m](const char* name, auto fn) {
     m.def(name, fn, py::arg("ctrls"), py::arg("A"), py::arg("b"), py::arg("c"), py::arg("x0"),
           py::arg("r"), py::arg("lower"), py::arg("upper"), py::arg("d"), py::arg("signals"),
@@ -1112,7 +1161,8 @@ PYBIND11_MODULE(_core, m) {
         py::arg("steps"), py::arg("r"), py::arg("lower"), py::arg("upper"), py::arg("d"),
         py::arg("record_every"), py::arg("max_abs"), py::arg("signals"),
         py::arg("progress") = nullptr, py::arg("u_pref") = tmrac::RowMatrix(),
-        py::arg("W") = MatrixXd(), py::arg("basis") = tmrac::BasisSpec(), py::arg("substeps") = 10);
+        py::arg("W") = MatrixXd(), py::arg("basis") = tmrac::BasisSpec(), py::arg("substeps") = 10,
+        py::arg("refill") = py::none(), py::arg("window") = 0);
   m.def("simulate_many_mimo", &simulate_many_mimo, py::arg("ctrls"), py::arg("A"), py::arg("B"),
         py::arg("x0"), py::arg("steps"), py::arg("r"), py::arg("lower"), py::arg("upper"),
         py::arg("d"), py::arg("signals"), py::arg("n_threads"), py::arg("max_abs"),
