@@ -636,6 +636,15 @@ void run_mimo(HMS& held, const MimoPlant& pl, Eigen::Index steps, const CRefRM& 
               const tmrac::SimulationOptions& opt, const CRefRM& u_pref) {
   held.visit([&](auto& ctrl) {
     if (pl.W.size() == 0) {
+      // The plant at the controller's fixed size when it has one (the same run, bit for bit).
+      using C = std::decay_t<decltype(ctrl)>;
+      constexpr int N = C::State::RowsAtCompileTime, M = C::Input::RowsAtCompileTime;
+      if constexpr (N != kDyn && M != kDyn) {
+        if (pl.A.rows() == N && pl.B.cols() == M) {
+          tmrac::MimoLinearPlant<N, M> plant(pl.A, pl.B, ctrl.dt(), pl.x0);
+          return tmrac::simulate(plant, ctrl, steps, r, lo, hi, d, rec, opt, u_pref);
+        }
+      }
       tmrac::MimoLinearPlant<kDyn, kDyn> plant(pl.A, pl.B, ctrl.dt(), pl.x0);
       tmrac::simulate(plant, ctrl, steps, r, lo, hi, d, rec, opt, u_pref);
     } else {

@@ -23,6 +23,7 @@ void check_options(const SimulationOptions& o) {
 void InputWindow::fill(Eigen::Index k) {
   if (!o_.refill(o_.refill_data, k, std::min(o_.window, steps_ - k))) throw Interrupted(k);
   first_ = k;
+  next_ = k + o_.window;
 }
 
 void throw_diverged(Eigen::Index k, StepStatus status, const SimulationOptions& o) {

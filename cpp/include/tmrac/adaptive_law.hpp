@@ -131,20 +131,21 @@ class PIAdaptiveLaw {
   //! so that the caller can refuse the step with theta_I unchanged.
   template <class DerivedEta>
   TMRAC_HOT bool prepare(const Eigen::MatrixBase<DerivedEta>& eta, double S = 0.0) noexcept {
-    next_ = theta_i_;
     double sigma = 0.0;
     if (leaking_) sigma = leak(S);
+    // The same operations as theta_I -= ... in place (Eigen evaluates a - M b as a copy of
+    // a, then a matrix-vector product subtracted from it), into next_.
     if (diagonal_) {
-      next_ -= step_gain_diag_.cwiseProduct(eta);
+      next_ = theta_i_ - step_gain_diag_.cwiseProduct(eta);
     } else {
-      next_.noalias() -= step_gain_ * eta;
+      next_.noalias() = theta_i_ - step_gain_ * eta;
     }
     if (leaking_) next_ -= sigma * leak_;
     if (ball_ || box_) project(next_);
     return next_.allFinite();
   }
-  //! theta_I <- the last prepare()'s.
-  TMRAC_HOT void commit() noexcept { theta_i_ = next_; }
+  //! theta_I <- the last prepare()'s (a swap: no copy at dynamic size).
+  TMRAC_HOT void commit() noexcept { theta_i_.swap(next_); }
 
   //! prepare() and commit() whatever the result.
   template <class DerivedEta>

@@ -280,7 +280,7 @@ class MimoStateFeedbackTMRAC {
     eta_ = theta_ = Gains::Zero(r, m_);
     theta_c0_ = Square::Zero(m_, m_);
     for (Eigen::Index j = 0; j < m_; ++j) theta_c0_(j, j) = gain(j).initial();
-    theta_c_ = theta_c_state_ = theta_c0_;
+    theta_c_ = theta_c_state_ = theta_c_next_ = theta_c0_;
     G_ = RG_ = H_ = Square::Zero(m_, m_);
     pref_ = Input::Zero(m_);
     s_ = sdz_ = v_ = ua_ = uc_ = u_cmd_ = u_ = hedge_ = f_ = Rv_ = ur_ = u_step_ = Input::Zero(m_);
@@ -320,6 +320,7 @@ class MimoStateFeedbackTMRAC {
         theta_c0_(o.theta_c0_),
         theta_c_(o.theta_c_),
         theta_c_state_(o.theta_c_state_),
+        theta_c_next_(o.theta_c_next_),
         step_gain_c_(o.step_gain_c_),
         lower_(o.lower_),
         upper_(o.upper_),
@@ -381,7 +382,7 @@ class MimoStateFeedbackTMRAC {
     }
     for (Eigen::Index j = 0; j < m_; ++j) s_(j) = e_.dot(PB_.col(j));
     compute();
-    if (!u_step_.allFinite()) {
+    if (!u_step_.allFinite() || !prepare_gains()) {  // a non-finite u, or an overflowing update
       status_ = StepStatus::invalid_output;
       return u_;
     }
@@ -695,16 +696,27 @@ class MimoStateFeedbackTMRAC {
     return s * std::max(s * theta_(n_ + p_ + j, j), gain(j).eps());
   }
 
-  //! Theta_I and Theta_c to the next step, from the last compute().
-  TMRAC_HOT void advance_gains() noexcept {
-    for (Eigen::Index j = 0; j < m_; ++j) law(j).advance(eta_.col(j), s_(j));
+  //! Theta_I and Theta_c of the next step from the last compute(), taken by advance_gains();
+  //! false if any entry is not finite (an update that overflows: the step is refused).
+  TMRAC_HOT bool prepare_gains() noexcept {
+    bool finite = true;
+    for (Eigen::Index j = 0; j < m_; ++j) finite = law(j).prepare(eta_.col(j), s_(j)) && finite;
     if (tube_ && !second_) {
+      theta_c_next_ = theta_c_state_;
       for (Eigen::Index j = 0; j < m_; ++j) {
         const double k = step_gain_c_(j) * sdz_(j);
-        theta_c_state_.col(j) -= k * uc_;
-        theta_c_state_(j, j) = gain(j).project(theta_c_state_(j, j));
+        theta_c_next_.col(j) -= k * uc_;
+        theta_c_next_(j, j) = gain(j).project(theta_c_next_(j, j));
       }
+      finite = finite && theta_c_next_.allFinite();
     }
+    return finite;
+  }
+
+  //! Theta_I and Theta_c to the next step, from the last prepare_gains().
+  TMRAC_HOT void advance_gains() noexcept {
+    for (Eigen::Index j = 0; j < m_; ++j) law(j).commit();
+    if (tube_ && !second_) theta_c_state_.swap(theta_c_next_);
   }
 
   Basis basis_;
@@ -725,6 +737,7 @@ class MimoStateFeedbackTMRAC {
   Objective scalar_;  // the objective of one input, as the single-input controllers use it
   Input u_pref_, pref_;
   Square theta_c0_, theta_c_, theta_c_state_;
+  Square theta_c_next_;  // prepare_gains()' Theta_c
   Input step_gain_c_, lower_, upper_, u_max_;
   State xr0_;
 

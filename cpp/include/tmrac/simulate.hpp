@@ -90,36 +90,42 @@ inline Eigen::Index run_steps(const Eigen::Ref<const Eigen::VectorXd>& r,
 //! checks a window once refilled; `restore()` runs before an exception leaves the loop.
 class InputWindow {
  public:
-  InputWindow(const SimulationOptions& o, Eigen::Index steps) : o_(o), steps_(steps) {}
+  InputWindow(const SimulationOptions& o, Eigen::Index steps)
+      : o_(o), steps_(steps), next_(o.refill ? 0 : steps) {}
 
   //! Entries each per-step input holds (1 for a constant aside).
   Eigen::Index span() const noexcept { return o_.refill ? std::min(o_.window, steps_) : steps_; }
 
   //! Fills the first window (nothing unless windowed); before the inputs are checked.
   void start() {
-    if (o_.refill && steps_ > 0) fill(0);
+    if (next_ == 0 && steps_ > 0) fill(0);
   }
 
+  //! One compare per step; the refill is out of the loop's way.
   template <class Check, class Restore>
   Eigen::Index index(Eigen::Index k, Check&& check, Restore&& restore) {
-    if (o_.refill && k != 0 && k % o_.window == 0) {
-      try {
-        fill(k);
-        check(k);
-      } catch (...) {
-        restore();
-        throw;
-      }
-    }
+    if (k == next_) refill(k, check, restore);
     return k - first_;
   }
 
  private:
+  template <class Check, class Restore>
+  void refill(Eigen::Index k, Check& check, Restore& restore) {
+    try {
+      fill(k);
+      check(k);
+    } catch (...) {
+      restore();
+      throw;
+    }
+  }
+  //! The window from step k; the next refill at the window after it.
   void fill(Eigen::Index k);
 
   const SimulationOptions& o_;
   const Eigen::Index steps_;
   Eigen::Index first_{0};
+  Eigen::Index next_;  // the step of the next refill (steps: none)
 };
 
 //! Entry k of a per-step input of one (constant) or `steps` entries.
