@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+import textwrap
+
 import numpy as np
 
 from . import _arrays, _core, _params
@@ -531,11 +534,22 @@ _COMMON = [
     for p in _params.params("output")
     if p.name not in ("order", "lam", "sign") and not p.keyword_only
 ]
-StateFeedbackTMRAC.__doc__ = StateFeedbackTMRAC.__doc__.replace(
-    "{parameters}", _params.docs(p.name for p in _params.params("state"))
+
+
+def _with_parameters(doc, block):
+    """doc with its ``{parameters}`` line replaced by block (numpydoc entries, names at four
+    spaces), indented as doc's ``Parameters`` heading (Python 3.13 strips docstrings)."""
+    indent = re.search(r"^( *)Parameters$", doc, re.M).group(1)
+    lines = textwrap.dedent(block).splitlines()
+    text = "\n".join(indent + ln if ln else ln for ln in lines)
+    return re.sub(r"^ *\{parameters\}$", lambda _: text, doc, count=1, flags=re.M)
+
+
+StateFeedbackTMRAC.__doc__ = _with_parameters(
+    StateFeedbackTMRAC.__doc__, _params.docs(p.name for p in _params.params("state"))
 )
-OutputFeedbackTMRAC.__doc__ = OutputFeedbackTMRAC.__doc__.replace(
-    "{parameters}",
+OutputFeedbackTMRAC.__doc__ = _with_parameters(
+    OutputFeedbackTMRAC.__doc__,
     "\n".join(
         [
             _params.docs(["order", "lam"]),
