@@ -369,6 +369,9 @@ def test_cli_ctrl_c_exits_130_with_one_line(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # A shell running these tests in the background ignores SIGINT, and its children
+        # inherit that (Python then installs no handler): the CLI gets the default back.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         lines = []

@@ -36,6 +36,19 @@ def _loop():
     return scope["plant"], scope["ctrl"]
 
 
+@pytest.fixture(autouse=True)
+def _sigint_handled():
+    """Python's own SIGINT handler for each test: a shell running the tests in the
+    background ignores SIGINT, which this process (and its children) would inherit."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def _child_sigint_default():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # in the child, before exec
+
+
 def _interrupt_after(seconds):
     def fire():
         time.sleep(seconds)
@@ -73,7 +86,12 @@ def test_sigint_to_a_process_in_simulate():
         "except KeyboardInterrupt:\n"
         "    print('interrupted', flush=True)\n"
     )
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code],
+        stdout=subprocess.PIPE,
+        text=True,
+        preexec_fn=_child_sigint_default,
+    )
     assert proc.stdout.readline().strip() == "running"
     time.sleep(0.6)  # inside the loop by now (its inputs take about 0.2 s to make)
     sent = time.perf_counter()
