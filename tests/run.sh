@@ -81,10 +81,13 @@ stage "C++ tests, Debug under AddressSanitizer + UBSan (build and run, no soak)"
 # the two order-200 cases, the custom-basis example's 30 s wing-rock run, the box QP's
 # brute-force and 10^4-problem sweeps, the basis closed loops, the MIMO no-malloc sweep over
 # every configuration and the MIMO fixed-vs-dynamic runs. Their code paths run under
-# the sanitizers in the smaller cases. (A regex without spaces: the arguments are split.)
-slow='large.order|example_custom_basis|box_qp:.brute.force|box_qp:.random.problems|basis:.closed.loops|basis:.25.RBFs|MIMO.step,.reset|BoxQP<M>.and|mimo.fixed'
+# the sanitizers in the smaller cases. The no-malloc programs (a proof about allocation, not
+# memory errors: Release runs them) are not built here either: their one translation unit of
+# every configuration takes three minutes to compile unoptimised, a third of this stage.
+# (A regex without spaces: the arguments are split.)
+slow='large.order|example_custom_basis|box_qp:.brute.force|box_qp:.random.problems|basis:.closed.loops|basis:.25.RBFs|BoxQP<M>.and|mimo.fixed|no_malloc'
 cmake_tests build/cpp-sanitize "-LE soak -E $slow" \
-  "tmrac_tests tmrac_no_malloc_tests tmrac_basis_no_malloc_tests example_embed_loop example_custom_objective example_c_embed_loop tmrac_c_tests" \
+  "tmrac_tests example_embed_loop example_custom_objective example_c_embed_loop tmrac_c_tests" \
   -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-g1 -DTMRAC_SANITIZE=ON
 
 # The installed package: a separate project finds it with find_package(tmrac) and runs.

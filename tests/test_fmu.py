@@ -728,23 +728,30 @@ def drive(s, k0, n, dt=1e-3):
     return out
 
 
+def state_round_trip(path, drive_fn, k):
+    """Steps 0..k-1, saves the FMU state, steps k more; restoring and serialising the
+    state into a second instance repeat those k steps bit for bit. Returns (first slave,
+    second slave, the serialised state, the first k steps' outputs, the next k's)."""
+    s = Slave(path)
+    first = drive_fn(s, 0, k)
+    state = s.fmu.getFMUstate()
+    later = drive_fn(s, k, k)
+    s.fmu.setFMUstate(state)
+    assert drive_fn(s, k, k) == later  # bit for bit
+    data = s.fmu.serializeFMUstate(state)
+    s.fmu.freeFMUstate(state)
+    other = Slave(path)  # another instance of the same FMU, through the serialised bytes
+    restored = other.fmu.deSerializeFMUstate(data)
+    other.fmu.setFMUstate(restored)
+    assert drive_fn(other, k, k) == later
+    other.fmu.freeFMUstate(restored)
+    return s, other, data, first, later
+
+
 def test_fmu_state_get_set_and_serialised(tmp_path):
     _, ctrl, _ = example1_setup()
     path = export(ctrl, tmp_path / "a.fmu")
-    s = Slave(path)
-    drive(s, 0, 500)
-    state = s.fmu.getFMUstate()
-    first = drive(s, 500, 500)
-    s.fmu.setFMUstate(state)
-    assert drive(s, 500, 500) == first  # bit for bit
-    data = s.fmu.serializeFMUstate(state)
-    s.fmu.freeFMUstate(state)
-    # Into another instance of the same FMU, through the serialised bytes.
-    other = Slave(path)
-    restored = other.fmu.deSerializeFMUstate(data)
-    other.fmu.setFMUstate(restored)
-    assert drive(other, 500, 500) == first
-    other.fmu.freeFMUstate(restored)
+    s, other, data, _, first = state_round_trip(path, drive, 500)
     # A state of another FMU (other sizes) is refused, by name.
     _, ctrl2, _ = example2_setup()
     third = Slave(export(ctrl2, tmp_path / "b.fmu"))
@@ -801,19 +808,7 @@ def drive_wing_rock(s, k0, n, dt=1e-3):
 def test_basis_fmu_state_and_reset(tmp_path):
     _, ctrl, _ = example4_setup()
     path = export(ctrl, tmp_path / "a.fmu")
-    s = Slave(path)
-    first = drive_wing_rock(s, 0, 300)
-    state = s.fmu.getFMUstate()
-    later = drive_wing_rock(s, 300, 300)
-    s.fmu.setFMUstate(state)
-    assert drive_wing_rock(s, 300, 300) == later  # bit for bit
-    data = s.fmu.serializeFMUstate(state)
-    s.fmu.freeFMUstate(state)
-    other = Slave(path)
-    restored = other.fmu.deSerializeFMUstate(data)
-    other.fmu.setFMUstate(restored)
-    assert drive_wing_rock(other, 300, 300) == later
-    other.fmu.freeFMUstate(restored)
+    s, other, data, first, _ = state_round_trip(path, drive_wing_rock, 300)
     # The same controller stepped in Python: the FMU's u from the same inputs.
     ctrl.reset()
     for k, (u, uc) in enumerate(first):
