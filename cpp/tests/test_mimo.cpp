@@ -319,34 +319,8 @@ TEST_CASE("mimo m = 1: B omitted (B = B_r) is the same controller as B = b_r giv
 
 namespace {
 
-//! SPEC §9, Example 3: two coupled axes, Λ = diag(0.6, 0.8), B_r = 4 B, box ±0.5.
-struct Example3 {
-  MatrixXd A, B, B_true, A_r, B_r;
-  tmrac::MimoParameters p;
-};
-
-Example3 example3() {
-  Example3 c;
-  c.A.resize(4, 4);
-  c.A << 0, 1, 0, 0, 1, -0.2, 0.5, 0, 0, 0, 0, 1, 0.5, 0, -2, -0.1;
-  c.B = MatrixXd::Zero(4, 2);
-  c.B(1, 0) = 1.0;
-  c.B(3, 1) = 1.0;
-  c.B_true = c.B * Eigen::Vector2d(0.6, 0.8).asDiagonal();
-  c.A_r.resize(4, 4);
-  c.A_r << 0, 1, 0, 0, -4, -3.2, 0, 0, 0, 0, 0, 1, 0, 0, -4, -3.2;
-  c.B_r = 4.0 * c.B;
-  c.p.dt = 1e-3;
-  c.p.Q = MatrixXd::Identity(4, 4);
-  c.p.gamma_i = 10.0 * MatrixXd::Identity(6, 6);
-  c.p.gamma_p = MatrixXd::Identity(6, 6);
-  c.p.gamma_c = 1.0;
-  c.p.eps = 0.5;
-  c.p.lower = VectorXd::Constant(2, -0.5);
-  c.p.upper = VectorXd::Constant(2, 0.5);
-  c.p.B = c.B;
-  return c;
-}
+using tt::Example3;
+using tt::example3;
 
 //! r of Example 3: [1, -1] for t < 10 s, then [-1, 0.5].
 Eigen::Vector2d example3_r(int k, double dt) {

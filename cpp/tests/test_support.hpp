@@ -135,4 +135,33 @@ inline MatrixXd random_spd(std::mt19937_64& rng, Eigen::Index n) {
   return B * B.transpose() + 0.1 * MatrixXd::Identity(n, n);
 }
 
+//! SPEC §9, Example 3: two coupled axes, Λ = diag(0.6, 0.8), B_r = 4 B, box ±0.5.
+struct Example3 {
+  Eigen::MatrixXd A, B, B_true, A_r, B_r;
+  tmrac::MimoParameters p;
+};
+
+inline Example3 example3() {
+  Example3 c;
+  c.A.resize(4, 4);
+  c.A << 0, 1, 0, 0, 1, -0.2, 0.5, 0, 0, 0, 0, 1, 0.5, 0, -2, -0.1;
+  c.B = Eigen::MatrixXd::Zero(4, 2);
+  c.B(1, 0) = 1.0;
+  c.B(3, 1) = 1.0;
+  c.B_true = c.B * Eigen::Vector2d(0.6, 0.8).asDiagonal();
+  c.A_r.resize(4, 4);
+  c.A_r << 0, 1, 0, 0, -4, -3.2, 0, 0, 0, 0, 0, 1, 0, 0, -4, -3.2;
+  c.B_r = 4.0 * c.B;
+  c.p.dt = 1e-3;
+  c.p.Q = Eigen::MatrixXd::Identity(4, 4);
+  c.p.gamma_i = 10.0 * Eigen::MatrixXd::Identity(6, 6);
+  c.p.gamma_p = Eigen::MatrixXd::Identity(6, 6);
+  c.p.gamma_c = 1.0;
+  c.p.eps = 0.5;
+  c.p.lower = Eigen::VectorXd::Constant(2, -0.5);
+  c.p.upper = Eigen::VectorXd::Constant(2, 0.5);
+  c.p.B = c.B;
+  return c;
+}
+
 }  // namespace tt
