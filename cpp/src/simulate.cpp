@@ -85,6 +85,10 @@ void check_u_pref(const Eigen::Ref<const Eigen::VectorXd>& u_pref, Eigen::Index 
   if (objective.preference != Objective::Preference::value) {
     throw InvalidParameter("u_pref", "the objective prefers the nearest_zero rule, not a signal");
   }
+  if (objective.W == 0.0) {
+    throw InvalidParameter("u_pref", "the controller's objective has W = 0, so a preferred u_c has "
+                                     "no effect (give it an Objective with W > 0)");
+  }
   if (u_pref.size() != 1 && u_pref.size() != steps) {
     throw InvalidParameter("u_pref", "expected 1 value or " + std::to_string(steps) + ", got " +
                                          std::to_string(u_pref.size()));

@@ -647,13 +647,6 @@ def simulate(
     max_abs = _arrays.scalar("max_abs", max_abs)
     if not max_abs > 0:
         raise InvalidParameterError(f"max_abs: must be > 0 (inf for no limit), got {max_abs}")
-    objective = getattr(ctrl, "objective", None)
-    if u_pref is not None and objective is not None and not np.any(objective.W):
-        raise InvalidParameterError(
-            "u_pref",
-            "the controller's objective has W = 0, so a preferred u_c has no effect "
-            "(give it an Objective with W > 0)",
-        )
     from .models import NonlinearPlant
 
     if type(plant).__name__ == "NonlinearIOSystem":
