@@ -10,11 +10,17 @@ PY=${PYTHON:-python3}
 "$PY" -m pip install --quiet --disable-pip-version-check "ruff==0.17.7" "clang-format==23.1.5"
 clang_format=$("$PY" -c 'import clang_format; print(clang_format.get_executable("clang-format"))')
 
+# The project's own Python: from git in a clone (a venv made inside it is not checked), else all.
+if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then
+  mapfile -t py < <(git ls-files -- '*.py' '*.pyi')
+else
+  py=(.)
+fi
 status=0
 echo "lint: ruff check" >&2
-"$PY" -m ruff check . || status=1
+"$PY" -m ruff check "${py[@]}" || status=1
 echo "lint: ruff format --check" >&2
-"$PY" -m ruff format --check . || status=1
+"$PY" -m ruff format --check "${py[@]}" || status=1
 echo "lint: clang-format --dry-run" >&2
 # The C++ under cpp/, bench/ and examples/cpp (not build trees), from git or, outside a clone, find.
 if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then
