@@ -7,9 +7,11 @@
 Checks COMMIT out as a temporary git worktree, copies bench/siso_compare.cpp into it (the
 file uses only API both trees have), builds `siso_compare` in both trees (Release, the bench
 flags), then runs old, new, old, new, ... `--rounds` times each, and prints per row the
-median over rounds of each build's p50 step, the spread (min-max over rounds of the p50s)
-and new / old. The rows' u checksums must match between the builds (same results). The
-worktree is removed at the end. Timing only, no asserts.
+median over rounds of each build's p50 step, the spread (min-max over rounds of the p50s),
+new / old of the medians and of the minima (the minima are the steadier on a shared machine:
+a round that another process slowed only raises the median). The rows' u checksums must
+match between the builds (same results). The worktree is removed at the end. Timing only,
+no asserts.
 """
 
 from __future__ import annotations
@@ -78,19 +80,20 @@ def main():
             for key, exe in (("old", old), ("new", new)):
                 runs[key].append(parse(sh([exe, str(args.reps)])))
         print(f"{'row':<26} {'base p50':>9} {'(spread)':>15} {'new p50':>9} {'(spread)':>15} "
-              f"{'new/base':>8}  same u")  # fmt: skip
-        worst = 0.0
+              f"{'new/base':>8} {'(minima)':>8}  same u")  # fmt: skip
+        worst = worst_min = 0.0
         for name in runs["old"][0]:
             o = [r[name][0] for r in runs["old"]]
             n = [r[name][0] for r in runs["new"]]
             same = {r[name][2] for r in runs["old"] + runs["new"]}
             ratio = statistics.median(n) / statistics.median(o)
-            worst = max(worst, ratio)
+            ratio_min = min(n) / min(o)
+            worst, worst_min = max(worst, ratio), max(worst_min, ratio_min)
             print(f"{name:<26} {statistics.median(o):9.2f} ({min(o):6.2f}-{max(o):6.2f}) "
-                  f"{statistics.median(n):9.2f} ({min(n):6.2f}-{max(n):6.2f}) {ratio:8.3f}  "
-                  f"{'yes' if len(same) == 1 else 'NO'}")  # fmt: skip
-        print(f"largest new/base: {worst:.3f}; load average now "
-              f"{'/'.join(f'{x:.2f}' for x in os.getloadavg())}")  # fmt: skip
+                  f"{statistics.median(n):9.2f} ({min(n):6.2f}-{max(n):6.2f}) {ratio:8.3f} "
+                  f"{ratio_min:8.3f}  {'yes' if len(same) == 1 else 'NO'}")  # fmt: skip
+        print(f"largest new/base: {worst:.3f} (medians), {worst_min:.3f} (minima); load "
+              f"average now {'/'.join(f'{x:.2f}' for x in os.getloadavg())}")  # fmt: skip
     finally:
         if not args.keep:
             subprocess.run(["git", "-C", ROOT, "worktree", "remove", "--force", old_tree])

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <random>
 #include <string>
 
 #include "test_support.hpp"
@@ -116,4 +117,44 @@ TEST_CASE("a loop that holds its plant never reports control_lost") {
   }
   x_end = plant.state()(0);
   CHECK(std::abs(x_end) < 5.0);
+}
+
+namespace {
+
+//! detail::all_finite against Eigen's allFinite on vectors of size n whose entries are drawn
+//! from ordinary, signed-zero, subnormal, huge and non-finite values.
+template <int N>
+void check_all_finite(Eigen::Index n, std::mt19937& gen) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  const double values[] = {1.5,      -2.0,
+                           0.0,      -0.0,
+                           4.9e-324, std::numeric_limits<double>::max(),
+                           -1e308,   inf,
+                           -inf,     std::numeric_limits<double>::quiet_NaN()};
+  std::uniform_int_distribution<int> pick(0, 9), ordinary(0, 6);
+  Eigen::Matrix<double, N, 1> v(n);
+  for (int trial = 0; trial < 200; ++trial) {
+    for (Eigen::Index i = 0; i < n; ++i) v(i) = values[trial % 2 ? pick(gen) : ordinary(gen)];
+    if (trial % 3 == 0 && n > 0) v(trial % n) = values[7 + trial % 3];  // one non-finite entry
+    REQUIRE(tmrac::detail::all_finite(v) == v.allFinite());
+    REQUIRE(tmrac::detail::all_finite(v.array() * 2.0) == (v.array() * 2.0).allFinite());
+  }
+}
+
+}  // namespace
+
+TEST_CASE("all_finite (the step's guards) agrees with Eigen's allFinite") {
+  std::mt19937 gen(7);
+  check_all_finite<1>(1, gen);
+  check_all_finite<2>(2, gen);
+  check_all_finite<3>(3, gen);
+  check_all_finite<4>(4, gen);
+  check_all_finite<9>(9, gen);
+  for (Eigen::Index n = 0; n <= 13; ++n) check_all_finite<Eigen::Dynamic>(n, gen);
+  Eigen::Matrix2d m = Eigen::Matrix2d::Constant(1e308);
+  CHECK(tmrac::detail::all_finite(m));
+  CHECK_FALSE(tmrac::detail::all_finite(m * 2.0));  // 2e308 overflows in every entry
+  m(1, 0) = std::numeric_limits<double>::quiet_NaN();
+  CHECK_FALSE(tmrac::detail::all_finite(m));
+  CHECK_FALSE(tmrac::detail::all_finite(Eigen::MatrixXd(m)));
 }

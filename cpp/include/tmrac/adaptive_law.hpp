@@ -142,7 +142,7 @@ class PIAdaptiveLaw {
     }
     if (leaking_) next_ -= sigma * leak_;
     if (ball_ || box_) project(next_);
-    return next_.allFinite();
+    return detail::all_finite(next_);
   }
   //! theta_I <- the last prepare()'s (a swap: no copy at dynamic size).
   TMRAC_HOT void commit() noexcept { theta_i_.swap(next_); }

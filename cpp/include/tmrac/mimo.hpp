@@ -362,7 +362,7 @@ class MimoStateFeedbackTMRAC {
   template <class DX, class DR>
   TMRAC_HOT const Input& step(const Eigen::MatrixBase<DX>& x,
                               const Eigen::MatrixBase<DR>& r) noexcept {
-    if (x.size() != n_ || r.size() != m_ || !x.allFinite() || !r.allFinite()) {
+    if (x.size() != n_ || r.size() != m_ || !detail::all_finite(x) || !detail::all_finite(r)) {
       status_ = StepStatus::invalid_input;
       return u_;
     }
@@ -375,14 +375,15 @@ class MimoStateFeedbackTMRAC {
     if (p_ != 0) {
       auto phi = omega_.segment(n_, p_);
       basis_.evaluate(x_in_, phi);
-      if (!phi.allFinite()) {
+      if (!detail::all_finite(phi)) {
         status_ = StepStatus::invalid_output;
         return u_;
       }
     }
     for (Eigen::Index j = 0; j < m_; ++j) s_(j) = e_.dot(PB_.col(j));
     compute();
-    if (!u_step_.allFinite() || !prepare_gains()) {  // a non-finite u, or an overflowing update
+    if (!detail::all_finite(u_step_) ||
+        !prepare_gains()) {  // a non-finite u, or an overflowing update
       status_ = StepStatus::invalid_output;
       return u_;
     }
@@ -557,7 +558,7 @@ class MimoStateFeedbackTMRAC {
       v_(j) = law(j).response(omega_, sdz);
     }
     qp_tried_ = 0;
-    if (!v_.allFinite()) {  // the sample is refused: no QP for it
+    if (!detail::all_finite(v_)) {  // the sample is refused: no QP for it
       u_step_.setConstant(std::numeric_limits<double>::quiet_NaN());
       return;
     }
@@ -708,7 +709,7 @@ class MimoStateFeedbackTMRAC {
         theta_c_next_.col(j) -= k * uc_;
         theta_c_next_(j, j) = gain(j).project(theta_c_next_(j, j));
       }
-      finite = finite && theta_c_next_.allFinite();
+      finite = finite && detail::all_finite(theta_c_next_);
     }
     return finite;
   }

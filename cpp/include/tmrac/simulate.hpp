@@ -139,7 +139,7 @@ inline double at(const Eigen::Ref<const Eigen::VectorXd>& v, Eigen::Index k) noe
 template <class Vector>
 void check_sample(Eigen::Index k, const Vector& x, double u_or_y, const SimulationOptions& o,
                   const char* what) {
-  if (!x.allFinite() || !std::isfinite(u_or_y)) throw_bad_sample(k, false, what, o.max_abs);
+  if (!detail::all_finite(x) || !std::isfinite(u_or_y)) throw_bad_sample(k, false, what, o.max_abs);
   if (x.cwiseAbs().maxCoeff() > o.max_abs || std::abs(u_or_y) > o.max_abs) {
     throw_bad_sample(k, true, what, o.max_abs);
   }

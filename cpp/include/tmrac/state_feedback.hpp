@@ -82,7 +82,7 @@ class StateFeedbackTMRAC
   template <class Derived>
   TMRAC_HOT double step(const Eigen::MatrixBase<Derived>& x, double r) noexcept {
     constexpr bool sized = N != Eigen::Dynamic && Derived::SizeAtCompileTime == N;
-    if ((!sized && x.size() != n_) || !std::isfinite(r) || !x.allFinite()) {
+    if ((!sized && x.size() != n_) || !std::isfinite(r) || !detail::all_finite(x)) {
       status_ = StepStatus::invalid_input;
       return u_;
     }
