@@ -152,13 +152,37 @@ def test_exception_raised_by_a_callable_in_a_later_window_propagates(monkeypatch
     )
 
 
-def test_band_order_is_checked_in_every_window(monkeypatch):
+def test_band_order_is_checked_in_every_window_and_names_the_step(monkeypatch):
     monkeypatch.setattr(simulation, "WINDOW", WINDOW)
     plant, ctrl = examples._example1_loop(1e-3)
-    with pytest.raises(tmrac.InvalidParameterError, match="tube"):
+    with pytest.raises(
+        tmrac.InvalidParameterError, match="^tube: lower bound 2 exceeds upper bound 1 at step 2500$"
+    ):
         tmrac.simulate(
-            plant, ctrl, 3.0, T_FINAL, tube=(lambda t: np.where(t > 2.2, 2.0, -1.0), 1.0)
+            plant, ctrl, 3.0, T_FINAL, tube=(lambda t: np.where(t >= 2.5, 2.0, -1.0), 1.0)
         )
+    assert ctrl.tube == (-1.0, 1.0)  # the controller's own band is restored
+    plant, ctrl = examples._example3_loop(1e-3)
+    with pytest.raises(
+        tmrac.InvalidParameterError,
+        match="^tube: lower bound 0.6 exceeds upper bound 0.5 at step 2500, input 1$",
+    ):
+        tmrac.simulate(
+            plant,
+            ctrl,
+            [1.0, -1.0],
+            T_FINAL,
+            tube=(lambda t: [-0.5, 0.6 if t >= 2.5 else -0.5], [0.5, 0.5]),
+        )
+
+
+def test_u_pref_outside_the_band_in_a_later_window_names_the_step(monkeypatch):
+    monkeypatch.setattr(simulation, "WINDOW", WINDOW)
+    plant, ctrl = examples._example1_loop(1e-3, objective=tmrac.Objective(W=30.0))
+    with pytest.raises(
+        tmrac.InvalidParameterError, match=r"^u_pref: at step 2500 \(5\) lies outside the band"
+    ):
+        tmrac.simulate(plant, ctrl, 3.0, T_FINAL, u_pref=lambda t: np.where(t >= 2.5, 5.0, 0.0))
 
 
 def test_memory_follows_the_window_not_the_horizon():

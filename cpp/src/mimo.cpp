@@ -252,7 +252,7 @@ bool check_mimo_inputs(bool tube_enabled, Eigen::Index steps, Eigen::Index m,
                        const Eigen::Ref<const RowMatrix>& r,
                        const Eigen::Ref<const RowMatrix>& lower,
                        const Eigen::Ref<const RowMatrix>& upper,
-                       const Eigen::Ref<const RowMatrix>& d) {
+                       const Eigen::Ref<const RowMatrix>& d, Eigen::Index first) {
   if (steps < 0) throw InvalidParameter("steps", "must be >= 0, got " + std::to_string(steps));
   auto rows = [&](const Eigen::Ref<const RowMatrix>& s, const char* name, bool optional) {
     const bool ok = (s.rows() == 1 || s.rows() == steps || (optional && s.rows() == 0)) &&
@@ -277,7 +277,9 @@ bool check_mimo_inputs(bool tube_enabled, Eigen::Index steps, Eigen::Index m,
       throw InvalidParameter("tube", "lower and upper need the same number of rows");
     }
     for (Eigen::Index k = 0; k < lower.rows(); ++k) {
-      for (Eigen::Index j = 0; j < m; ++j) check::band(lower(k, j), upper(k, j), "tube");
+      for (Eigen::Index j = 0; j < m; ++j) {
+        band_at(lower(k, j), upper(k, j), lower.rows() > 1 ? first + k : -1, m > 1 ? j : -1);
+      }
     }
   }
   return banded;

@@ -45,11 +45,23 @@ void throw_bad_sample(Eigen::Index k, bool finite, const char* what, double max_
                                " (the closed loop is diverging)");
 }
 
+void band_at(double lower, double upper, Eigen::Index step, Eigen::Index input) {
+  if (std::isfinite(lower) && std::isfinite(upper) && lower <= upper) return;
+  std::string where;
+  if (step >= 0) where = " at step " + std::to_string(step);
+  if (input >= 0) where += (step >= 0 ? ", input " : " at input ") + std::to_string(input);
+  try {
+    check::band(lower, upper, "tube");
+  } catch (const InvalidParameter& e) {
+    throw InvalidParameter("tube", e.reason() + where);
+  }
+}
+
 bool check_run_inputs(bool tube_enabled, Eigen::Index steps,
                       const Eigen::Ref<const Eigen::VectorXd>& r,
                       const Eigen::Ref<const Eigen::VectorXd>& lower,
                       const Eigen::Ref<const Eigen::VectorXd>& upper,
-                      const Eigen::Ref<const Eigen::VectorXd>& d) {
+                      const Eigen::Ref<const Eigen::VectorXd>& d, Eigen::Index first) {
   // One entry (a constant) or one per step; r at least one unless the run is empty.
   auto sized = [&](const Eigen::Ref<const Eigen::VectorXd>& v, const char* name) {
     if (v.size() != 1 && v.size() != steps) {
@@ -67,7 +79,9 @@ bool check_run_inputs(bool tube_enabled, Eigen::Index steps,
     sized(lower, "tube lower");
     sized(upper, "tube upper");
     const Eigen::Index k_max = std::max(lower.size(), upper.size());
-    for (Eigen::Index k = 0; k < k_max; ++k) check::band(at(lower, k), at(upper, k), "tube");
+    for (Eigen::Index k = 0; k < k_max; ++k) {
+      band_at(at(lower, k), at(upper, k), k_max > 1 ? first + k : -1, -1);
+    }
   }
   if (d.size() != 0) {
     sized(d, "d");
@@ -79,7 +93,8 @@ bool check_run_inputs(bool tube_enabled, Eigen::Index steps,
 void check_u_pref(const Eigen::Ref<const Eigen::VectorXd>& u_pref, Eigen::Index steps,
                   const Objective& objective, bool tube,
                   const Eigen::Ref<const Eigen::VectorXd>& lower,
-                  const Eigen::Ref<const Eigen::VectorXd>& upper, const Band& band) {
+                  const Eigen::Ref<const Eigen::VectorXd>& upper, const Band& band,
+                  Eigen::Index first) {
   if (u_pref.size() == 0) return;
   if (!tube) throw InvalidParameter("u_pref", "a classical controller has no u_c to prefer");
   if (objective.preference != Objective::Preference::value) {
@@ -98,7 +113,7 @@ void check_u_pref(const Eigen::Ref<const Eigen::VectorXd>& u_pref, Eigen::Index 
     const double lo = lower.size() ? at(lower, k) : band.lower,
                  hi = upper.size() ? at(upper, k) : band.upper;
     if (!(at(u_pref, k) >= lo && at(u_pref, k) <= hi)) {
-      throw InvalidParameter("u_pref", "at step " + std::to_string(k) + " (" +
+      throw InvalidParameter("u_pref", "at step " + std::to_string(first + k) + " (" +
                                            check::num(at(u_pref, k)) + ") lies outside the band [" +
                                            check::num(lo) + ", " + check::num(hi) + "]");
     }

@@ -18,12 +18,13 @@ namespace tmrac {
 namespace detail {
 
 //! Checks a run's inputs (rows: 1 or steps, r required; lower/upper/d also 0) and
-//! returns whether a per-run band is given.
+//! returns whether a per-run band is given. `first`: the run's step of row 0 (a window's
+//! first step), for the messages.
 bool check_mimo_inputs(bool tube_enabled, Eigen::Index steps, Eigen::Index m,
                        const Eigen::Ref<const RowMatrix>& r,
                        const Eigen::Ref<const RowMatrix>& lower,
                        const Eigen::Ref<const RowMatrix>& upper,
-                       const Eigen::Ref<const RowMatrix>& d);
+                       const Eigen::Ref<const RowMatrix>& d, Eigen::Index first = 0);
 
 //! Row k of a signal of 1 or `steps` rows, as a column vector.
 inline auto at(const Eigen::Ref<const RowMatrix>& s, Eigen::Index k) noexcept {
@@ -79,10 +80,11 @@ void simulate(Plant& plant, MimoStateFeedbackTMRAC<N, M, Basis>& ctrl, Eigen::In
   }
   detail::InputWindow window(options, steps);
   window.start();
-  auto check_inputs = [&, span = window.span()](Eigen::Index = 0) {
-    const bool banded = detail::check_mimo_inputs(ctrl.tube_enabled(), span, m, r, lower, upper, d);
+  auto check_inputs = [&, span = window.span()](Eigen::Index first = 0) {
+    const bool banded = detail::check_mimo_inputs(ctrl.tube_enabled(), span, m, r, lower, upper, d,
+                                                  first);
     if (u_pref.rows() != 0) {
-      detail::check_mimo_inputs(true, span, m, u_pref, lower, upper, RowMatrix(0, m));
+      detail::check_mimo_inputs(true, span, m, u_pref, lower, upper, RowMatrix(0, m), first);
     }
     return banded;
   };

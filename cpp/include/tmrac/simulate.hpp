@@ -145,30 +145,38 @@ void check_sample(Eigen::Index k, const Vector& x, double u_or_y, const Simulati
   }
 }
 
+//! check::band for a band of a run: `step` (unless < 0) and `input` (unless < 0) are named in
+//! the error, so that a per-step band's bad entry is found.
+void band_at(double lower, double upper, Eigen::Index step, Eigen::Index input);
+
 //! Checks a per-step preferred point (empty: none) against the band of each step
-//! (lower/upper empty: `band`) and the objective (Preference::value).
+//! (lower/upper empty: `band`) and the objective (Preference::value). `first`: the run's
+//! step of entry 0 (a window's first step), for the messages.
 void check_u_pref(const Eigen::Ref<const Eigen::VectorXd>& u_pref, Eigen::Index steps,
                   const Objective& objective, bool tube,
                   const Eigen::Ref<const Eigen::VectorXd>& lower,
-                  const Eigen::Ref<const Eigen::VectorXd>& upper, const Band& band);
+                  const Eigen::Ref<const Eigen::VectorXd>& upper, const Band& band,
+                  Eigen::Index first = 0);
 
-//! Checks the per-step inputs of a run; true when a per-step band is given.
+//! Checks the per-step inputs of a run; true when a per-step band is given. `first` as for
+//! check_u_pref.
 bool check_run_inputs(bool tube_enabled, Eigen::Index steps,
                       const Eigen::Ref<const Eigen::VectorXd>& r,
                       const Eigen::Ref<const Eigen::VectorXd>& lower,
                       const Eigen::Ref<const Eigen::VectorXd>& upper,
-                      const Eigen::Ref<const Eigen::VectorXd>& d);
+                      const Eigen::Ref<const Eigen::VectorXd>& d, Eigen::Index first = 0);
 
-//! check_run_inputs and check_u_pref of a single-input run (`own`: the controller's band);
-//! true when a per-step band is given.
+//! check_run_inputs and check_u_pref of a single-input run (`own`: the controller's band;
+//! `first`: the window's first step); true when a per-step band is given.
 template <class Ctrl>
 bool check_inputs(const Ctrl& ctrl, Eigen::Index span, const Eigen::Ref<const Eigen::VectorXd>& r,
                   const Eigen::Ref<const Eigen::VectorXd>& lower,
                   const Eigen::Ref<const Eigen::VectorXd>& upper,
                   const Eigen::Ref<const Eigen::VectorXd>& d,
-                  const Eigen::Ref<const Eigen::VectorXd>& u_pref, const Band& own) {
-  const bool banded = check_run_inputs(ctrl.tube_enabled(), span, r, lower, upper, d);
-  check_u_pref(u_pref, span, ctrl.objective(), ctrl.tube_enabled(), lower, upper, own);
+                  const Eigen::Ref<const Eigen::VectorXd>& u_pref, const Band& own,
+                  Eigen::Index first) {
+  const bool banded = check_run_inputs(ctrl.tube_enabled(), span, r, lower, upper, d, first);
+  check_u_pref(u_pref, span, ctrl.objective(), ctrl.tube_enabled(), lower, upper, own, first);
   return banded;
 }
 
@@ -270,8 +278,8 @@ void simulate(LinearPlant<NP>& plant, StateFeedbackTMRAC<N>& ctrl,
   detail::InputWindow window(options, steps);
   window.start();
   const Band own = ctrl.band();
-  auto check_inputs = [&, span = window.span()](Eigen::Index = 0) {
-    return detail::check_inputs(ctrl, span, r, lower, upper, d, u_pref, own);
+  auto check_inputs = [&, span = window.span()](Eigen::Index first = 0) {
+    return detail::check_inputs(ctrl, span, r, lower, upper, d, u_pref, own, first);
   };
   const bool banded = check_inputs();
   auto rows = [&](const auto& m, Eigen::Index cols, const char* name) {
@@ -385,8 +393,8 @@ void simulate(LinearPlant<NP>& plant, OutputFeedbackTMRAC<N, NR>& ctrl,
   detail::InputWindow window(options, steps);
   window.start();
   const Band own = ctrl.band();
-  auto check_inputs = [&, span = window.span()](Eigen::Index = 0) {
-    return detail::check_inputs(ctrl, span, r, lower, upper, d, u_pref, own);
+  auto check_inputs = [&, span = window.span()](Eigen::Index first = 0) {
+    return detail::check_inputs(ctrl, span, r, lower, upper, d, u_pref, own, first);
   };
   const bool banded = check_inputs();
   auto rows = [&](const auto& m, Eigen::Index cols, const char* name) {
