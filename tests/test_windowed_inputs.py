@@ -156,7 +156,8 @@ def test_band_order_is_checked_in_every_window_and_names_the_step(monkeypatch):
     monkeypatch.setattr(simulation, "WINDOW", WINDOW)
     plant, ctrl = examples._example1_loop(1e-3)
     with pytest.raises(
-        tmrac.InvalidParameterError, match="^tube: lower bound 2 exceeds upper bound 1 at step 2500$"
+        tmrac.InvalidParameterError,
+        match="^tube: lower bound 2 exceeds upper bound 1 at step 2500$",
     ):
         tmrac.simulate(
             plant, ctrl, 3.0, T_FINAL, tube=(lambda t: np.where(t >= 2.5, 2.0, -1.0), 1.0)
