@@ -42,7 +42,7 @@ cmake_tests() {  # build dir, ctest arguments, targets, then CMake arguments
   # shellcheck disable=SC2086
   cmake --build "$dir" -j 2 --target $targets
   # shellcheck disable=SC2086
-  ctest --test-dir "$dir" --output-on-failure $ctest_args
+  ctest --test-dir "$dir" --output-on-failure -j 2 $ctest_args
 }
 
 # The Release C++ tests need no Python package: they build and run in the background while
@@ -63,8 +63,8 @@ PYTHON="$PY" bash tests/lint.sh
 stage "API reference: Sphinx over the docstrings, warnings as errors"
 PYTHON="$PY" bash docs/build.sh
 
-stage "Python tests (pytest)"
-"$PY" -m pytest -q "$@"
+stage "Python tests (pytest, one worker per core: pytest-xdist)"
+"$PY" -m pytest -q -n auto "$@"
 
 stage "C++ tests, Release (the background job, with the soak)"
 release_status=0
