@@ -66,15 +66,6 @@ PYTHON="$PY" bash docs/build.sh
 stage "Python tests (pytest, one worker per core: pytest-xdist)"
 "$PY" -m pytest -q -n auto "$@"
 
-stage "C++ tests, Release (the background job, with the soak)"
-release_status=0
-wait "$release" || release_status=$?
-cat build/cpp-release.log
-if [ "$release_status" != 0 ]; then
-  echo "C++ tests, Release: failed (status $release_status)" >&2
-  exit "$release_status"
-fi
-
 stage "C++ tests, Debug under AddressSanitizer + UBSan (build and run, no soak)"
 # -g1: line tables are all a sanitizer report needs, and the build is a fifth faster.
 # Release only (each tens of seconds to minutes unoptimised, about a second there): the soak,
@@ -89,6 +80,17 @@ slow='large.order|example_custom_basis|box_qp:.brute.force|box_qp:.random.proble
 cmake_tests build/cpp-sanitize "-LE soak -E $slow" \
   "tmrac_tests example_embed_loop example_custom_objective example_c_embed_loop tmrac_c_tests" \
   -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-g1 -DTMRAC_SANITIZE=ON
+
+# After the sanitizer stage, which starts while the Release job may still be finishing (its
+# last test programs and the soak leave a core idle).
+stage "C++ tests, Release (the background job, with the soak)"
+release_status=0
+wait "$release" || release_status=$?
+cat build/cpp-release.log
+if [ "$release_status" != 0 ]; then
+  echo "C++ tests, Release: failed (status $release_status)" >&2
+  exit "$release_status"
+fi
 
 # The installed package: a separate project finds it with find_package(tmrac) and runs.
 stage "installed C++ package: find_package(tmrac) from examples/cpp/consumer"
