@@ -153,6 +153,29 @@ def _same_state(a, b):
         np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
 
 
+def test_a_huge_finite_update_is_projected_onto_the_ball_not_zeroed():
+    """x = 1e80 gives a finite update of about 1e157, whose sum of squares overflows: the ball
+    projection (theta_max) must put theta_I on the sphere in the update's direction. It used
+    to divide the radius by an infinite norm and set theta_I to 0."""
+    from tmrac import examples
+
+    p = examples.EXAMPLE1
+    ref = tmrac.ReferenceModel(A=[[p["a_r"]]], b=[p["b_r"]])
+    ctrl = tmrac.StateFeedbackTMRAC(
+        ref, dt=1e-3, tube=p["tube"], gamma_i=p["gamma_i"], gamma_p=p["gamma_p"], Q=p["Q"],
+        gamma_c=p["gamma_c"], eps=p["eps"], theta_max=10.0,
+    )  # fmt: skip
+    ctrl.step(np.array([1e80]), 3.0)
+    assert ctrl.status == tmrac.StepStatus.ok
+    theta_i = np.asarray(ctrl.get_state()["theta_i"])
+    big = np.max(np.abs(theta_i))
+    assert big * np.linalg.norm(theta_i / big) == pytest.approx(10.0, rel=1e-14)
+    # the update is -h s gamma_i S omega with omega = [x, r], S = e P b_r > 0 for x > 0: its
+    # direction is (-1, -3e-80), so theta_I is (-10, -3e-79) up to rounding
+    assert theta_i[0] == pytest.approx(-10.0, rel=1e-14)
+    assert theta_i[1] / theta_i[0] == pytest.approx(3.0 / 1e80, rel=1e-12)
+
+
 @pytest.mark.parametrize("kind", ["state", "output", "mimo"])
 def test_a_finite_sample_whose_update_overflows_is_refused(kind):
     """A huge but finite sample (1e160) gives a finite u, but the adaptive update S omega

@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 
 #include <cmath>
+#include <limits>
 
 #include "tmrac/errors.hpp"
 #include "tmrac/hot.hpp"
@@ -175,7 +176,14 @@ class PIAdaptiveLaw {
   //! Pi: onto the ball, then the box.
   void project(Vector& theta) const noexcept {
     if (ball_) {
-      const double norm = theta.norm();
+      double norm = theta.norm();
+      // Entries above about 1e154 overflow the sum of squares, and radius / inf would zero
+      // theta: the norm is then taken of theta scaled by its largest entry (finite norms keep
+      // norm()'s bits).
+      if (norm == std::numeric_limits<double>::infinity()) {
+        const double big = theta.cwiseAbs().maxCoeff();
+        norm = big * (theta / big).norm();
+      }
       if (norm > robust_.ball_radius) theta *= robust_.ball_radius / norm;
     }
     if (box_) theta = theta.cwiseMax(box_lower_).cwiseMin(box_upper_);
