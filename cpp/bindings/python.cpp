@@ -200,15 +200,47 @@ const double* float64_vector(py::handle x, Eigen::Index n) {
 template <class H>
 using RecordOf =
     std::conditional_t<kSF<H>, tmrac::StateFeedbackRecord, tmrac::OutputFeedbackRecord>;
-using Pointers = std::array<double*, 12>;  // one per signal of a record
-static_assert(tmrac::kSignalCount<tmrac::StateFeedbackRecord> == 12 &&
-              tmrac::kSignalCount<tmrac::OutputFeedbackRecord> == 12);
+template <class Rec>
+using Pointers = std::array<double*, tmrac::kSignalCount<Rec>>;  // one per signal of Rec
+
+//! What a record's widths depend on (tmrac::columns): one input and no basis for SISO.
+struct Dims {
+  Eigen::Index n, n_plant, m = 1, p = 0;
+};
+template <class Rec>
+Eigen::Index width(std::size_t k, const Dims& d) {
+  return tmrac::columns(tmrac::Signals<Rec>::table[k].width, d.n, d.n_plant, d.m, d.p);
+}
 
 template <class Rec>
 py::tuple signal_names() {
   py::list out;
   for (const tmrac::Signal& s : tmrac::Signals<Rec>::table) out.append(s.name);
   return py::tuple(out);
+}
+
+//! Pooled arrays (shape lead + the signal's width; no last axis for a one-column signal) for
+//! the signals named, in `out`; their data in ptr, by the signal's index in the table.
+template <class Rec>
+py::dict allocate(const std::vector<std::string>& signals, const std::vector<py::ssize_t>& lead,
+                  const Dims& dims, Pointers<Rec>& ptr, bool frozen) {
+  py::dict out;
+  for (const auto& name : signals) {
+    const std::size_t k = tmrac::signal_index<Rec>(name);
+    if (ptr[k]) continue;
+    auto shape = lead;
+    if (tmrac::Signals<Rec>::table[k].width != tmrac::Width::one)
+      shape.push_back(width<Rec>(k, dims));
+    py::array a = pooled(std::move(shape));
+    ptr[k] = static_cast<double*>(a.mutable_data());
+    out[name.c_str()] = frozen ? read_only(a) : a;
+  }
+  return out;
+}
+
+template <class Rec>
+Rec record(const Pointers<Rec>& ptr, Eigen::Index rows, const Dims& d) {
+  return tmrac::make_record<Rec>(ptr, rows, d.n, d.n_plant, d.m, d.p);
 }
 
 // ---- simulation -------------------------------------------------------------------------------
@@ -297,25 +329,6 @@ void run_held(H& held, const Run& p, const CRefV& r, const CRefV& lo, const CRef
   });
 }
 
-//! Pooled arrays (shape lead + the signal's width) for the signals named, in `out`;
-//! their data in ptr, by the signal's index in the table.
-template <class Rec>
-py::dict allocate(const std::vector<std::string>& signals, const std::vector<py::ssize_t>& lead,
-                  Eigen::Index n, Eigen::Index n_plant, Pointers& ptr, bool frozen) {
-  py::dict out;
-  for (const auto& name : signals) {
-    const std::size_t k = tmrac::signal_index<Rec>(name);
-    if (ptr[k]) continue;
-    auto shape = lead;
-    const tmrac::Width w = tmrac::Signals<Rec>::table[k].width;
-    if (w != tmrac::Width::one) shape.push_back(tmrac::columns(w, n, n_plant));
-    py::array a = pooled(std::move(shape));
-    ptr[k] = static_cast<double*>(a.mutable_data());
-    out[name.c_str()] = frozen ? read_only(a) : a;
-  }
-  return out;
-}
-
 //! parallel_for over the cases in a worker thread while this (the calling, GIL-releasing)
 //! thread checks Python's signals every 20 ms: Python sees Ctrl-C on its main thread only,
 //! and the workers stop at their next check (a case's start, or every 65536 steps), with
@@ -341,61 +354,50 @@ py::dict simulate_one(H& held, const Run& p, const CRefV& r, const CRefV& lo, co
                       const CRefV& d, const std::vector<std::string>& signals) {
   const py::ssize_t rows = tmrac::recorded_rows(tmrac::detail::run_steps(r, p.opt), p.opt),
                     n = held.order();
-  Pointers ptr{};
-  py::dict out = allocate<RecordOf<H>>(signals, {rows}, n, p.A.rows(), ptr, true);
-  auto rec = tmrac::make_record<RecordOf<H>>(ptr, rows, n, p.A.rows());
+  const Dims dims{n, p.A.rows()};
+  Pointers<RecordOf<H>> ptr{};
+  py::dict out = allocate<RecordOf<H>>(signals, {rows}, dims, ptr, true);
+  auto rec = record<RecordOf<H>>(ptr, rows, dims);
   py::gil_scoped_release release;
   run_held(held, p, r, lo, hi, d, rec);
   return out;
 }
 
-//! Many runs across threads; adds the per-case metrics to the signals named.
-template <class H>
-py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>& A,
-                       const std::vector<VectorXd>& b, const std::vector<VectorXd>& c,
-                       const std::vector<VectorXd>& x0, const CRefRM& r, const CRefRM& lower,
-                       const CRefRM& upper, const CRefRM& d,
-                       const std::vector<std::string>& signals, unsigned n_threads,
-                       bool allow_nonminimum_phase, double max_abs) {
-  using Rec = RecordOf<H>;
+//! Many runs across threads: case i by run(i, record, options) into its rows of the signals
+//! named (shape (cases, steps, width)), and the per-case metrics. The controllers must be
+//! distinct and alike by key (else `unlike`).
+template <class Rec, class H, class Key, class RunCase>
+py::dict run_many(const std::vector<H*>& ctrls, Key key, const char* unlike, py::ssize_t steps,
+                  const Dims& dims, const std::vector<std::string>& signals, unsigned n_threads,
+                  double max_abs, RunCase run) {
   const std::size_t cases = ctrls.size();
-  using std::to_string;
-  using tmrac::InvalidParameter;
-  if (A.size() != cases || b.size() != cases || x0.size() != cases ||
-      (!kSF<H> && c.size() != cases))
-    throw InvalidParameter("plants", "need one plant per controller");
-  // A signal is one row shared by all cases, or one row per case.
-  for (auto [m, name] :
-       {std::pair{&r, "r"}, {&lower, "tube lower"}, {&upper, "tube upper"}, {&d, "d"}})
-    if (m->rows() > 1 && static_cast<std::size_t>(m->rows()) != cases)
-      throw InvalidParameter(name, "needs 1 or " + to_string(cases) + " rows");
   for (std::size_t i = 0; i < cases; ++i) {
     for (std::size_t j = 0; j < i; ++j)
       if (ctrls[i] == ctrls[j])
-        throw InvalidParameter("controllers", "cases " + to_string(j) + " and " + to_string(i) +
-                                                  " share one controller");
-    if (ctrls[i]->order() != ctrls[0]->order())
-      throw InvalidParameter("controllers", "all must have the same order");
+        throw tmrac::InvalidParameter("controllers", "cases " + std::to_string(j) + " and " +
+                                                         std::to_string(i) +
+                                                         " share one controller");
+    if (key(*ctrls[i]) != key(*ctrls[0])) throw tmrac::InvalidParameter("controllers", unlike);
   }
-  const py::ssize_t steps = r.cols(), n = cases ? ctrls[0]->order() : 0, nc = cases;
   Progress cancel;
   const auto opt = options(1, max_abs, &cancel);
-  Pointers base{};
-  py::dict out = allocate<Rec>(signals, {nc, steps}, n, n, base, false);
+  Pointers<Rec> base{};
+  py::dict out = allocate<Rec>(signals, {static_cast<py::ssize_t>(cases), steps}, dims, base,
+                               false);
   // u and e feed the metrics, so they are recorded (into scratch) even when not kept.
   const std::size_t k_u = tmrac::signal_index<Rec>("u"), k_e = tmrac::signal_index<Rec>("e");
   const char* metric[] = {"effort", "peak_abs_u", "final_abs_e", "rms_e"};
   double* m_out[4];
   for (int j = 0; j < 4; ++j) {
-    py::array_t<double> a(nc);
+    py::array_t<double> a(static_cast<py::ssize_t>(cases));
     m_out[j] = a.mutable_data(), out[metric[j]] = a;
   }
   py::gil_scoped_release release;
   parallel_interruptible(cases, n_threads, cancel, [&](std::size_t i) {
     std::vector<std::unique_ptr<double[]>> scratch;
-    Pointers ptr{};
+    Pointers<Rec> ptr{};
     for (std::size_t k = 0; k < ptr.size(); ++k) {
-      const Eigen::Index w = tmrac::columns(tmrac::Signals<Rec>::table[k].width, n, n);
+      const Eigen::Index w = width<Rec>(k, dims);
       if (base[k]) {
         ptr[k] = base[k] + static_cast<Eigen::Index>(i) * steps * w;
       } else if (k == k_u || k == k_e) {
@@ -403,18 +405,44 @@ py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>
         ptr[k] = scratch.back().get();
       }
     }
-    auto rec = tmrac::make_record<Rec>(ptr, steps, n, n);
-    auto row = [&](const CRefRM& m) {
-      return m.rows() == 0 ? VectorXd() : VectorXd(m.row(m.rows() == 1 ? 0 : i).transpose());
-    };
-    static const VectorXd none;
-    const Run p{A[i], b[i], kSF<H> ? none : c[i], x0[i], allow_nonminimum_phase, opt, nullptr};
-    run_held(*ctrls[i], p, row(r), row(lower), row(upper), row(d), rec);
-    const auto m = tmrac::run_metrics(rec.u, rec.e, ctrls[i]->dt());
-    m_out[0][i] = m.effort, m_out[1][i] = m.peak_abs_u, m_out[2][i] = m.final_abs_e,
-    m_out[3][i] = m.rms_e;
+    auto rec = record<Rec>(ptr, steps, dims);
+    run(i, rec, opt);
+    const auto mt = tmrac::run_metrics(rec.u, rec.e, ctrls[i]->dt());
+    m_out[0][i] = mt.effort, m_out[1][i] = mt.peak_abs_u, m_out[2][i] = mt.final_abs_e,
+    m_out[3][i] = mt.rms_e;
   });
   return out;
+}
+
+//! Many SISO runs: a signal is one row shared by all cases, or one row per case.
+template <class H>
+py::dict simulate_many(const std::vector<H*>& ctrls, const std::vector<MatrixXd>& A,
+                       const std::vector<VectorXd>& b, const std::vector<VectorXd>& c,
+                       const std::vector<VectorXd>& x0, const CRefRM& r, const CRefRM& lower,
+                       const CRefRM& upper, const CRefRM& d,
+                       const std::vector<std::string>& signals, unsigned n_threads,
+                       bool allow_nonminimum_phase, double max_abs) {
+  const std::size_t cases = ctrls.size();
+  using tmrac::InvalidParameter;
+  if (A.size() != cases || b.size() != cases || x0.size() != cases ||
+      (!kSF<H> && c.size() != cases))
+    throw InvalidParameter("plants", "need one plant per controller");
+  for (auto [m, name] :
+       {std::pair{&r, "r"}, {&lower, "tube lower"}, {&upper, "tube upper"}, {&d, "d"}})
+    if (m->rows() > 1 && static_cast<std::size_t>(m->rows()) != cases)
+      throw InvalidParameter(name, "needs 1 or " + std::to_string(cases) + " rows");
+  const Eigen::Index n = cases ? ctrls[0]->order() : 0;
+  auto order = [](const H& h) { return h.order(); };
+  return run_many<RecordOf<H>>(
+      ctrls, order, "all must have the same order", r.cols(), {n, n}, signals, n_threads, max_abs,
+      [&](std::size_t i, RecordOf<H>& rec, const tmrac::SimulationOptions& opt) {
+        auto row = [&](const CRefRM& m) {
+          return m.rows() == 0 ? VectorXd() : VectorXd(m.row(m.rows() == 1 ? 0 : i).transpose());
+        };
+        static const VectorXd none;
+        const Run p{A[i], b[i], kSF<H> ? none : c[i], x0[i], allow_nonminimum_phase, opt, nullptr};
+        run_held(*ctrls[i], p, row(r), row(lower), row(upper), row(d), rec);
+      });
 }
 
 //! tmrac::tube_edges into two pooled arrays.
@@ -437,12 +465,23 @@ py::tuple reference_edges(const HSF& held, const CRefV& r, const CRefV& lower, c
 
 // ---- the classes ------------------------------------------------------------------------------
 
+//! The type Python receives a getter's value as: an Eigen object as a dynamic-size vector or
+//! matrix (decided on the dynamic-size controller, where a vector's type says so), anything
+//! else as it is. Every held size returns it, through one pybind11 caster per shape.
+template <class T>
+auto plain(const T& x) {
+  if constexpr (std::is_base_of_v<Eigen::EigenBase<T>, T>)
+    return Eigen::Matrix<typename T::Scalar, kDyn, T::ColsAtCompileTime == 1 ? 1 : kDyn>(x);
+  else return x;
+}
+
 //! Read-only properties of the held controller: names and getters f(controller).
 template <class H, class Class, class... F>
 void properties(Class& cls, std::pair<const char*, F>... p) {
   (cls.def_property_readonly(p.first,
                              [f = p.second](const H& h) {
-                               return h.visit([&](const auto& c) { return f(c); });
+                               using R = decltype(plain(f(std::get<0>(h.v))));
+                               return h.visit([&](const auto& c) { return R(f(c)); });
                              }),
    ...);
 }
@@ -452,26 +491,23 @@ std::pair<const char*, F> prop(const char* name, F f) {
 }
 #define TMRAC_GET(name, ...) prop(name, [](const auto& c) { return __VA_ARGS__; })
 
-//! What both controllers bind alike: reset, band, configuration, the last
-//! step's shared signals, the carried state and its save/restore.
-template <class Class>
+//! What every controller binds alike: its configuration, the last step's signals, the carried
+//! state, and the calls that change it (Value: a band edge or u_pref, a number or m of them).
+template <class Value, class Objective, class Class>
 void bind_common(Class& cls) {
   using H = typename Class::type;
   properties<H>(cls, TMRAC_GET("order", c.order()), TMRAC_GET("dt", c.dt()),
                 TMRAC_GET("tube_enabled", c.tube_enabled()), TMRAC_GET("sign", c.sign()),
-                TMRAC_GET("_band", std::make_pair(c.band().lower, c.band().upper)),
-                TMRAC_GET("eps", c.eps()), TMRAC_GET("A_r", c.reference().A),
-                TMRAC_GET("b_r", c.reference().b),
-                TMRAC_GET("Phi_r", MatrixXd(c.reference_discrete().Phi())),
-                TMRAC_GET("Gamma_r", VectorXd(c.reference_discrete().Gamma())),
-                TMRAC_GET("status", c.status()), TMRAC_GET("parametrization", c.parametrization()),
-                TMRAC_GET("u_max", c.u_max()), TMRAC_GET("u_command", c.u_command()),
-                TMRAC_GET("hedge", c.hedge()), TMRAC_GET("omega", VectorXd(c.omega())),
-                TMRAC_GET("eta", VectorXd(c.eta())), TMRAC_GET("theta", VectorXd(c.theta())),
-                TMRAC_GET("theta_c", c.theta_c()), TMRAC_GET("v", c.v()), TMRAC_GET("ua", c.ua()),
-                TMRAC_GET("uc", c.uc()), TMRAC_GET("u", c.u()),
-                TMRAC_GET("xr_state", VectorXd(c.xr_state())),
-                TMRAC_GET("theta_i_state", VectorXd(c.theta_i_state())),
+                TMRAC_GET("eps", c.eps()), TMRAC_GET("parametrization", c.parametrization()),
+                TMRAC_GET("Phi_r", c.reference_discrete().Phi()),
+                TMRAC_GET("Gamma_r", c.reference_discrete().Gamma()),
+                TMRAC_GET("status", c.status()), TMRAC_GET("u_max", c.u_max()),
+                TMRAC_GET("u_command", c.u_command()), TMRAC_GET("hedge", c.hedge()),
+                TMRAC_GET("e", c.e()), TMRAC_GET("omega", c.omega()), TMRAC_GET("eta", c.eta()),
+                TMRAC_GET("theta", c.theta()), TMRAC_GET("theta_c", c.theta_c()),
+                TMRAC_GET("v", c.v()), TMRAC_GET("ua", c.ua()), TMRAC_GET("uc", c.uc()),
+                TMRAC_GET("u", c.u()), TMRAC_GET("xr_state", c.xr_state()),
+                TMRAC_GET("theta_i_state", c.theta_i_state()),
                 TMRAC_GET("theta_c_state", c.theta_c_state()));
   // _noop: a bound call that does nothing, the binding floor the benchmarks compare step() with.
   cls.def("_noop", [](const H&) {})
@@ -480,31 +516,37 @@ void bind_common(Class& cls) {
           "Back to the initial state given at construction.")
       .def(
           "_set_band",
-          [](H& h, double lower, double upper) {
+          [](H& h, const Value& lower, const Value& upper) {
             return h.visit([&](auto& c) { return c.set_band(lower, upper); });
           },
           py::arg("lower"), py::arg("upper"))
-      .def_property_readonly("_objective",
-                             [](const H& h) {
-                               return h.visit([](const auto& c) { return c.objective(); });
-                             })
       .def(
           "_set_objective",
-          [](H& h, const tmrac::Objective& o) { h.visit([&](auto& c) { c.set_objective(o); }); },
+          [](H& h, const Objective& o) { h.visit([&](auto& c) { c.set_objective(o); }); },
           py::arg("objective"))
       .def(
           "set_u_pref",
-          [](H& h, double u_pref) {
+          [](H& h, const Value& u_pref) {
             return h.visit([&](auto& c) { return c.set_u_pref(u_pref); });
           },
           py::arg("u_pref"),
-          "The preferred u_c of the next steps (SPEC §10); False (unchanged) outside the band.")
-      .def("_get_state",
-           [](const H& h) {
-             const tmrac::ControllerState s = h.visit([](const auto& c) { return c.state(); });
-             return py::make_tuple(s.xr, s.theta_i, s.theta_c, s.x1, s.x2, s.u, s.band.lower,
-                                   s.band.upper);
-           })
+          "The preferred u_c of the next steps (SPEC §10); False (unchanged) outside the band.");
+}
+
+//! What both SISO controllers add: the scalar band, the objective, the state's save/restore.
+template <class Class>
+void bind_siso(Class& cls) {
+  using H = typename Class::type;
+  bind_common<double, tmrac::Objective>(cls);
+  properties<H>(cls, TMRAC_GET("_band", std::make_pair(c.band().lower, c.band().upper)),
+                TMRAC_GET("A_r", c.reference().A), TMRAC_GET("b_r", c.reference().b),
+                TMRAC_GET("_objective", c.objective()));
+  cls.def("_get_state",
+          [](const H& h) {
+            const tmrac::ControllerState s = h.visit([](const auto& c) { return c.state(); });
+            return py::make_tuple(s.xr, s.theta_i, s.theta_c, s.x1, s.x2, s.u, s.band.lower,
+                                  s.band.upper);
+          })
       .def(
           "_set_state",
           [](H& h, const VectorXd& xr, const VectorXd& theta_i, double theta_c, const VectorXd& x1,
@@ -516,18 +558,12 @@ void bind_common(Class& cls) {
           py::arg("u"), py::arg("lower"), py::arg("upper"));
 }
 
-//! A controller's parameter struct, settable field by field (tmrac/_params.py names the fields).
+//! A parameter struct, settable field by field (tmrac/_params.py names the fields): the fields
+//! every controller has.
 template <class P>
 py::class_<P> bind_parameters(py::module_& m, const char* name) {
-  using Tube = std::optional<std::pair<double, double>>;
-  auto get_tube = [](const P& p) { return p.tube ? Tube({p.band.lower, p.band.upper}) : Tube(); };
-  auto set_tube = [](P& p, const Tube& t) {
-    p.tube = t.has_value();
-    if (t) p.band = {t->first, t->second};
-  };
   return py::class_<P>(m, name, "The C++ parameter struct (filled by tmrac._params).")
       .def(py::init<>())
-      .def_property("tube", get_tube, set_tube)
       .def_readwrite("dt", &P::dt)
       .def_readwrite("gamma_i", &P::gamma_i)
       .def_readwrite("gamma_p", &P::gamma_p)
@@ -535,13 +571,41 @@ py::class_<P> bind_parameters(py::module_& m, const char* name) {
       .def_readwrite("eps", &P::eps)
       .def_readwrite("sign", &P::sign)
       .def_readwrite("theta0", &P::theta0)
-      .def_readwrite("theta_c0", &P::theta_c0)
       .def_readwrite("xr0", &P::xr0)
       .def_readwrite("parametrization", &P::parametrization)
       .def_readwrite("robust", &P::robust)
       .def_readwrite("u_max", &P::u_max)
       .def_readwrite("hedge", &P::hedge)
       .def_readwrite("objective", &P::objective);
+}
+
+//! A SISO controller's parameters: the shared fields, the tube as None or (lower, upper).
+template <class P>
+py::class_<P> bind_siso_parameters(py::module_& m, const char* name) {
+  using Tube = std::optional<std::pair<double, double>>;
+  auto get_tube = [](const P& p) { return p.tube ? Tube({p.band.lower, p.band.upper}) : Tube(); };
+  auto set_tube = [](P& p, const Tube& t) {
+    p.tube = t.has_value();
+    if (t) p.band = {t->first, t->second};
+  };
+  return bind_parameters<P>(m, name)
+      .def_property("tube", get_tube, set_tube)
+      .def_readwrite("theta_c0", &P::theta_c0);
+}
+
+//! An objective's terms that SISO and MIMO share (SPEC §10).
+template <class O>
+py::class_<O> bind_objective(py::module_& m, const char* name, const char* doc) {
+  using Pref = tmrac::Objective::Preference;
+  return py::class_<O>(m, name, doc)
+      .def(py::init<>())
+      .def_readwrite("R_rate", &O::R_rate)
+      .def_readwrite("W", &O::W)
+      .def_property(
+          "nearest_zero", [](const O& o) { return o.preference == Pref::nearest_zero; },
+          [](O& o, bool b) { o.preference = b ? Pref::nearest_zero : Pref::value; })
+      .def_readwrite("u_pref", &O::u_pref)
+      .def_readwrite("u_bound", &O::u_bound);
 }
 
 //! A step's scalar input: a Python or numpy real number (not a bool, string, None or complex,
@@ -602,25 +666,6 @@ double step_state(HSF& h, py::handle x, py::handle r_in) {
 
 // ---- several inputs (SPEC §9) -----------------------------------------------------------------
 
-using MimoPointers = std::array<double*, tmrac::kSignalCount<tmrac::MimoRecord>>;
-
-//! Pooled arrays for the MIMO signals named (widths flattened; Python reshapes).
-py::dict allocate_mimo(const std::vector<std::string>& signals, std::vector<py::ssize_t> lead,
-                       Eigen::Index n, Eigen::Index m, Eigen::Index p, MimoPointers& ptr,
-                       bool frozen) {
-  py::dict out;
-  for (const auto& name : signals) {
-    const std::size_t k = tmrac::signal_index<tmrac::MimoRecord>(name);
-    if (ptr[k]) continue;
-    auto shape = lead;
-    shape.push_back(tmrac::columns(tmrac::Signals<tmrac::MimoRecord>::table[k].width, n, n, m, p));
-    py::array a = pooled(std::move(shape));
-    ptr[k] = static_cast<double*>(a.mutable_data());
-    out[name.c_str()] = frozen ? read_only(a) : a;
-  }
-  return out;
-}
-
 //! A MIMO plant: linear (W empty) or with matched nonlinear uncertainty W^T phi(x) (SPEC §11).
 struct MimoPlant {
   const MatrixXd &A, &B;
@@ -672,9 +717,10 @@ py::dict simulate_mimo(HMS& held, const MatrixXd& A, const MatrixXd& B, const Ve
   const auto opt = options(every, max_abs, progress, steps, refill, window);
   const py::ssize_t rows = tmrac::recorded_rows(steps, opt);
   const Eigen::Index n = held.order(), m = inputs(held), p = basis_size(held);
-  MimoPointers ptr{};
-  py::dict out = allocate_mimo(signals, {rows}, n, m, p, ptr, true);
-  auto rec = tmrac::make_record<tmrac::MimoRecord>(ptr, rows, n, n, m, p);
+  const Dims dims{n, n, m, p};
+  Pointers<tmrac::MimoRecord> ptr{};
+  py::dict out = allocate<tmrac::MimoRecord>(signals, {rows}, dims, ptr, true);
+  auto rec = record<tmrac::MimoRecord>(ptr, rows, dims);
   py::gil_scoped_release release;
   run_mimo(held, {A, B, x0, W, basis, substeps}, steps, r, lo, hi, d, rec, opt, u_pref);
   return out;
@@ -691,7 +737,6 @@ py::dict simulate_many_mimo(const std::vector<HMS*>& ctrls, const std::vector<Ma
                             const std::vector<std::string>& signals, unsigned n_threads,
                             double max_abs, const std::vector<MatrixXd>& W,
                             const tmrac::BasisSpec& basis, int substeps) {
-  using std::to_string;
   using tmrac::InvalidParameter;
   const std::size_t cases = ctrls.size();
   if (A.size() != cases || B.size() != cases || x0.size() != cases)
@@ -699,57 +744,23 @@ py::dict simulate_many_mimo(const std::vector<HMS*>& ctrls, const std::vector<Ma
   for (auto [v, name] :
        {std::pair{&r, "r"}, {&lower, "tube lower"}, {&upper, "tube upper"}, {&d, "d"}})
     if (v->size() != 1 && v->size() != cases)
-      throw InvalidParameter(name, "needs 1 or " + to_string(cases) + " cases");
-  for (std::size_t i = 0; i < cases; ++i)
-    for (std::size_t j = 0; j < i; ++j)
-      if (ctrls[i] == ctrls[j])
-        throw InvalidParameter("controllers", "cases " + to_string(j) + " and " + to_string(i) +
-                                                  " share one controller");
+      throw InvalidParameter(name, "needs 1 or " + std::to_string(cases) + " cases");
   const Eigen::Index n = cases ? ctrls[0]->order() : 0;
   const Eigen::Index m = cases ? inputs(*ctrls[0]) : 0, p = cases ? basis_size(*ctrls[0]) : 0;
-  for (auto* c : ctrls)
-    if (c->order() != n || inputs(*c) != m || basis_size(*c) != p)
-      throw InvalidParameter("controllers", "all must have the same order, inputs and basis");
-  Progress cancel;
-  const auto opt = options(1, max_abs, &cancel);
-  MimoPointers base{};
-  py::dict out = allocate_mimo(signals, {static_cast<py::ssize_t>(cases), steps}, n, m, p, base,
-                               false);
-  const std::size_t k_u = tmrac::signal_index<tmrac::MimoRecord>("u"),
-                    k_e = tmrac::signal_index<tmrac::MimoRecord>("e");
-  const char* metric[] = {"effort", "peak_abs_u", "final_abs_e", "rms_e"};
-  double* m_out[4];
-  for (int j = 0; j < 4; ++j) {
-    py::array_t<double> a(static_cast<py::ssize_t>(cases));
-    m_out[j] = a.mutable_data(), out[metric[j]] = a;
-  }
-  py::gil_scoped_release release;
-  parallel_interruptible(cases, n_threads, cancel, [&](std::size_t i) {
-    std::vector<std::unique_ptr<double[]>> scratch;
-    MimoPointers ptr{};
-    for (std::size_t k = 0; k < ptr.size(); ++k) {
-      const Eigen::Index w = tmrac::columns(tmrac::Signals<tmrac::MimoRecord>::table[k].width, n, n,
-                                            m);
-      if (base[k]) {
-        ptr[k] = base[k] + static_cast<Eigen::Index>(i) * steps * w;
-      } else if (k == k_u || k == k_e) {
-        scratch.emplace_back(new double[static_cast<std::size_t>(steps * w)]);
-        ptr[k] = scratch.back().get();
-      }
-    }
-    auto rec = tmrac::make_record<tmrac::MimoRecord>(ptr, steps, n, n, m, p);
-    auto pick = [&](const std::vector<tmrac::RowMatrix>& v) -> const tmrac::RowMatrix& {
-      return v[v.size() == 1 ? 0 : i];
-    };
-    static const tmrac::RowMatrix no_pref;
-    static const MatrixXd linear;
-    const MimoPlant pl{A[i], B[i], x0[i], W.empty() ? linear : W[i], basis, substeps};
-    run_mimo(*ctrls[i], pl, steps, pick(r), pick(lower), pick(upper), pick(d), rec, opt, no_pref);
-    const auto mt = tmrac::run_metrics(rec.u, rec.e, ctrls[i]->dt());
-    m_out[0][i] = mt.effort, m_out[1][i] = mt.peak_abs_u, m_out[2][i] = mt.final_abs_e,
-    m_out[3][i] = mt.rms_e;
-  });
-  return out;
+  auto size = [](const HMS& h) { return std::array{h.order(), inputs(h), basis_size(h)}; };
+  return run_many<tmrac::MimoRecord>(
+      ctrls, size, "all must have the same order, inputs and basis", steps, {n, n, m, p}, signals,
+      n_threads, max_abs,
+      [&](std::size_t i, tmrac::MimoRecord& rec, const tmrac::SimulationOptions& opt) {
+        auto pick = [&](const std::vector<tmrac::RowMatrix>& v) -> const tmrac::RowMatrix& {
+          return v[v.size() == 1 ? 0 : i];
+        };
+        static const tmrac::RowMatrix no_pref;
+        static const MatrixXd linear;
+        const MimoPlant pl{A[i], B[i], x0[i], W.empty() ? linear : W[i], basis, substeps};
+        run_mimo(*ctrls[i], pl, steps, pick(r), pick(lower), pick(upper), pick(d), rec, opt,
+                 no_pref);
+      });
 }
 
 //! A float64 vector of n entries from x (read in place when native), or InvalidParameter.
@@ -895,32 +906,11 @@ PYBIND11_MODULE(_core, m) {
       .value("control_lost", tmrac::StepStatus::control_lost);
 
   using Obj = tmrac::Objective;
-  py::class_<Obj>(m, "Objective", "The C++ objective of u_c (SPEC §10; filled by tmrac.Objective).")
-      .def(py::init<>())
-      .def_readwrite("R", &Obj::R)
-      .def_readwrite("R_rate", &Obj::R_rate)
-      .def_readwrite("W", &Obj::W)
-      .def_property(
-          "nearest_zero",
-          [](const Obj& o) { return o.preference == Obj::Preference::nearest_zero; },
-          [](Obj& o, bool b) {
-            o.preference = b ? Obj::Preference::nearest_zero : Obj::Preference::value;
-          })
-      .def_readwrite("u_pref", &Obj::u_pref)
-      .def_readwrite("u_bound", &Obj::u_bound);
   using MObj = tmrac::MimoObjective;
-  py::class_<MObj>(m, "MimoObjective", "The C++ MIMO objective terms (SPEC §10).")
-      .def(py::init<>())
-      .def_readwrite("R_rate", &MObj::R_rate)
-      .def_readwrite("W", &MObj::W)
-      .def_property(
-          "nearest_zero",
-          [](const MObj& o) { return o.preference == Obj::Preference::nearest_zero; },
-          [](MObj& o, bool b) {
-            o.preference = b ? Obj::Preference::nearest_zero : Obj::Preference::value;
-          })
-      .def_readwrite("u_pref", &MObj::u_pref)
-      .def_readwrite("u_bound", &MObj::u_bound);
+  bind_objective<Obj>(m, "Objective",
+                      "The C++ objective of u_c (SPEC §10; filled by tmrac.Objective).")
+      .def_readwrite("R", &Obj::R);
+  bind_objective<MObj>(m, "MimoObjective", "The C++ MIMO objective terms (SPEC §10).");
   m.def(
       "check_objective",
       [](const Obj& o, double lower, double upper, bool tube) {
@@ -951,13 +941,12 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("box_upper", &R::box_upper);
   using SFP = tmrac::StateFeedbackParameters;
   using OFP = tmrac::OutputFeedbackParameters;
-  bind_parameters<SFP>(m, "StateFeedbackParameters").def_readwrite("Q", &SFP::Q);
-  bind_parameters<OFP>(m, "OutputFeedbackParameters").def_readwrite("lam", &OFP::lambda);
+  bind_siso_parameters<SFP>(m, "StateFeedbackParameters").def_readwrite("Q", &SFP::Q);
+  bind_siso_parameters<OFP>(m, "OutputFeedbackParameters").def_readwrite("lam", &OFP::lambda);
 
   py::class_<HSF> sf(m, "StateFeedbackTMRAC");
-  bind_common(sf);
-  properties<HSF>(sf, TMRAC_GET("P", c.P()), TMRAC_GET("e", VectorXd(c.e())),
-                  TMRAC_GET("xr", VectorXd(c.xr())), TMRAC_GET("S", c.S()));
+  bind_siso(sf);
+  properties<HSF>(sf, TMRAC_GET("P", c.P()), TMRAC_GET("xr", c.xr()), TMRAC_GET("S", c.S()));
   sf.def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const SFP& p) {
            return HSF(SFN<kDyn>(tmrac::ReferenceModel(A_r, b_r), p));
          }),
@@ -966,13 +955,11 @@ PYBIND11_MODULE(_core, m) {
            "u for the measured state x and reference r; advances the controller (SPEC §5).");
 
   py::class_<HOF> of(m, "OutputFeedbackTMRAC");
-  bind_common(of);
+  bind_siso(of);
   properties<HOF>(of, TMRAC_GET("lam", c.lambda()), TMRAC_GET("c_r", c.reference().c),
-                  TMRAC_GET("Phi_f", MatrixXd(c.filter_discrete().Phi())),
-                  TMRAC_GET("Gamma_f", VectorXd(c.filter_discrete().Gamma())),
-                  TMRAC_GET("e", c.e()), TMRAC_GET("yr", c.yr()),
-                  TMRAC_GET("x1_state", VectorXd(c.x1_state())),
-                  TMRAC_GET("x2_state", VectorXd(c.x2_state())));
+                  TMRAC_GET("Phi_f", c.filter_discrete().Phi()),
+                  TMRAC_GET("Gamma_f", c.filter_discrete().Gamma()), TMRAC_GET("yr", c.yr()),
+                  TMRAC_GET("x1_state", c.x1_state()), TMRAC_GET("x2_state", c.x2_state()));
   of.def(py::init([](const MatrixXd& A_r, const VectorXd& b_r, const VectorXd& c_r,
                      Eigen::Index order, const OFP& p) {
            return HOF(OFN<kDyn>(tmrac::ReferenceModel(A_r, b_r, c_r), order, p));
@@ -1076,52 +1063,24 @@ PYBIND11_MODULE(_core, m) {
       py::arg("spec"), py::arg("x"),
       "phi(x) for each row of x (checks the spec against x's width).");
   using MP = tmrac::MimoParameters;
-  py::class_<MP>(m, "MimoParameters", "The C++ parameter struct (filled by tmrac._params).")
-      .def(py::init<>())
-      .def_readwrite("dt", &MP::dt)
-      .def_readwrite("gamma_i", &MP::gamma_i)
-      .def_readwrite("gamma_p", &MP::gamma_p)
+  bind_parameters<MP>(m, "MimoParameters")
       .def_readwrite("tube", &MP::tube)
       .def_readwrite("lower", &MP::lower)
       .def_readwrite("upper", &MP::upper)
-      .def_readwrite("gamma_c", &MP::gamma_c)
-      .def_readwrite("eps", &MP::eps)
-      .def_readwrite("sign", &MP::sign)
-      .def_readwrite("theta0", &MP::theta0)
-      .def_readwrite("parametrization", &MP::parametrization)
-      .def_readwrite("robust", &MP::robust)
       .def_readwrite("box_lower", &MP::box_lower)
       .def_readwrite("box_upper", &MP::box_upper)
-      .def_readwrite("u_max", &MP::u_max)
-      .def_readwrite("hedge", &MP::hedge)
       .def_readwrite("Q", &MP::Q)
       .def_readwrite("R", &MP::R)
-      .def_readwrite("B", &MP::B)
-      .def_readwrite("xr0", &MP::xr0)
-      .def_readwrite("objective", &MP::objective);
+      .def_readwrite("B", &MP::B);
   py::class_<HMS> ms(m, "MimoStateFeedbackTMRAC");
-  properties<HMS>(ms, TMRAC_GET("order", c.order()), TMRAC_GET("inputs", c.inputs()),
-                  TMRAC_GET("basis_size", c.basis_size()), TMRAC_GET("phi", VectorXd(c.phi())),
-                  TMRAC_GET("dt", c.dt()), TMRAC_GET("tube_enabled", c.tube_enabled()),
-                  TMRAC_GET("sign", Eigen::VectorXi(c.sign())), TMRAC_GET("eps", c.eps()),
-                  TMRAC_GET("parametrization", c.parametrization()),
+  bind_common<VectorXd, MObj>(ms);
+  properties<HMS>(ms, TMRAC_GET("inputs", c.inputs()), TMRAC_GET("basis_size", c.basis_size()),
+                  TMRAC_GET("phi", c.phi()),
                   TMRAC_GET("_band", std::make_pair(VectorXd(c.lower()), VectorXd(c.upper()))),
                   TMRAC_GET("A_r", c.A_r()), TMRAC_GET("B_r", c.B_r()), TMRAC_GET("B", c.B()),
                   TMRAC_GET("P", c.P()), TMRAC_GET("R", c.R_weight()),
-                  TMRAC_GET("u_max", VectorXd(c.u_max())),
-                  TMRAC_GET("Phi_r", MatrixXd(c.reference_discrete().Phi())),
-                  TMRAC_GET("Gamma_r", MatrixXd(c.reference_discrete().Gamma())),
-                  TMRAC_GET("status", c.status()), TMRAC_GET("qp_candidates", c.qp_candidates()),
-                  TMRAC_GET("e", VectorXd(c.e())), TMRAC_GET("xr", VectorXd(c.xr())),
-                  TMRAC_GET("s", VectorXd(c.s())), TMRAC_GET("omega", VectorXd(c.omega())),
-                  TMRAC_GET("eta", MatrixXd(c.eta())), TMRAC_GET("theta", MatrixXd(c.theta())),
-                  TMRAC_GET("theta_c", MatrixXd(c.theta_c())), TMRAC_GET("v", VectorXd(c.v())),
-                  TMRAC_GET("ua", VectorXd(c.ua())), TMRAC_GET("uc", VectorXd(c.uc())),
-                  TMRAC_GET("u", VectorXd(c.u())), TMRAC_GET("u_command", VectorXd(c.u_command())),
-                  TMRAC_GET("hedge", VectorXd(c.hedge())),
-                  TMRAC_GET("xr_state", VectorXd(c.xr_state())),
-                  TMRAC_GET("theta_i_state", MatrixXd(c.theta_i_state())),
-                  TMRAC_GET("theta_c_state", MatrixXd(c.theta_c_state())));
+                  TMRAC_GET("qp_candidates", c.qp_candidates()), TMRAC_GET("xr", c.xr()),
+                  TMRAC_GET("s", c.s()));
   ms.def(py::init([](const MatrixXd& A_r, const MatrixXd& B_r, const MP& p,
                      const tmrac::BasisSpec& basis) {
            const tmrac::StandardBasis phi = basis.size() ? tmrac::StandardBasis(basis, A_r.rows())
@@ -1131,27 +1090,6 @@ PYBIND11_MODULE(_core, m) {
          py::arg("A_r"), py::arg("B_r"), py::arg("params"), py::arg("basis") = tmrac::BasisSpec())
       .def("step", &step_mimo, py::arg("x"), py::arg("r"), py::arg("out") = py::none(),
            "u for the measured state x and reference r (m entries); advances the controller.")
-      .def("_noop", [](const HMS&) {})
-      .def(
-          "_set_objective",
-          [](HMS& h, const MObj& o) { h.visit([&](auto& c) { c.set_objective(o); }); },
-          py::arg("objective"))
-      .def(
-          "set_u_pref",
-          [](HMS& h, const VectorXd& u_pref) {
-            return h.visit([&](auto& c) { return c.set_u_pref(u_pref); });
-          },
-          py::arg("u_pref"),
-          "The preferred u_c of the next steps (SPEC §10); False (unchanged) outside the band.")
-      .def(
-          "reset", [](HMS& h) { h.visit([](auto& c) { c.reset(); }); },
-          "Back to the initial state given at construction.")
-      .def(
-          "_set_band",
-          [](HMS& h, const VectorXd& lower, const VectorXd& upper) {
-            return h.visit([&](auto& c) { return c.set_band(lower, upper); });
-          },
-          py::arg("lower"), py::arg("upper"))
       .def("_get_state",
            [](const HMS& h) {
              const tmrac::MimoState s = h.visit([](const auto& c) { return c.state(); });
