@@ -401,6 +401,24 @@ def test_step_rejects_wrong_sizes_and_the_band_setter_validates():
         make(tube=None).tube = (-1.0, 1.0)
 
 
+def test_a_bad_band_names_its_input():
+    """The band's entries are judged input by input (by C++, at construction and in the
+    setter alike): the error says which one."""
+    crossed = r"^tube: lower bound 2 exceeds upper bound 1 at input 1$"
+    with pytest.raises(InvalidParameterError, match=crossed):
+        make(tube=([-0.5, 2.0], [0.5, 1.0]))
+    with pytest.raises(InvalidParameterError, match=r"^tube: bounds must be finite at input 0$"):
+        make(tube=([-math.inf, -0.5], [0.5, 0.5]))
+    ctrl = make()
+    with pytest.raises(InvalidParameterError, match=crossed):
+        ctrl.tube = ([-0.5, 2.0], [0.5, 1.0])
+    siso = tmrac.StateFeedbackTMRAC(
+        tmrac.ReferenceModel([[-5.0]], [2.0]), dt=DT, tube=(-0.5, 0.5), gamma_i=9.0
+    )
+    with pytest.raises(InvalidParameterError, match=r"^tube: lower bound 2 exceeds upper bound 1$"):
+        siso.tube = (2.0, 1.0)  # the setter's words are construction's
+
+
 # --------------------------------------------------------------------------------------
 # the band setter, persistence, bad samples
 # --------------------------------------------------------------------------------------

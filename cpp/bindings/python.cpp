@@ -517,7 +517,14 @@ void bind_common(Class& cls) {
       .def(
           "_set_band",
           [](H& h, const Value& lower, const Value& upper) {
-            return h.visit([&](auto& c) { return c.set_band(lower, upper); });
+            // Judged as at construction: InvalidParameter naming the input.
+            if constexpr (std::is_same_v<Value, double>) tmrac::check::band(lower, upper, "tube");
+            else
+              for (Eigen::Index j = 0; j < std::min(lower.size(), upper.size()); ++j)
+                tmrac::check::band(lower(j), upper(j), "tube", -1, lower.size() > 1 ? j : -1);
+            if (!h.visit([&](auto& c) { return c.set_band(lower, upper); }))
+              throw tmrac::InvalidParameter(
+                  "tube", "refused: a classical controller, or not one entry per input");
           },
           py::arg("lower"), py::arg("upper"))
       .def(

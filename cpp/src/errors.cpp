@@ -119,14 +119,16 @@ void sign(int s, const char* name) {
   if (s != 1 && s != -1) throw InvalidParameter(name, "must be +1 or -1, got " + std::to_string(s));
 }
 
-void band(double lower, double upper, const char* name) {
+void band(double lower, double upper, const char* name, Eigen::Index step, Eigen::Index input) {
+  if (std::isfinite(lower) && std::isfinite(upper) && lower <= upper) return;
+  std::string where;
+  if (step >= 0) where = " at step " + std::to_string(step);
+  if (input >= 0) where += (step >= 0 ? ", input " : " at input ") + std::to_string(input);
   if (!std::isfinite(lower) || !std::isfinite(upper)) {
-    throw InvalidParameter(name, "bounds must be finite");
+    throw InvalidParameter(name, "bounds must be finite" + where);
   }
-  if (lower > upper) {
-    throw InvalidParameter(name,
-                           "lower bound " + num(lower) + " exceeds upper bound " + num(upper));
-  }
+  throw InvalidParameter(name, "lower bound " + num(lower) + " exceeds upper bound " + num(upper) +
+                                   where);
 }
 
 }  // namespace check

@@ -113,7 +113,8 @@ MimoSetup mimo_setup(const Eigen::MatrixXd& A_r, const Eigen::MatrixXd& B_r,
   if (p.tube) {
     check::shape(p.lower, m, 1, "tube lower");
     check::shape(p.upper, m, 1, "tube upper");
-    for (Eigen::Index j = 0; j < m; ++j) check::band(p.lower(j), p.upper(j), "tube");
+    for (Eigen::Index j = 0; j < m; ++j)
+      check::band(p.lower(j), p.upper(j), "tube", -1, m > 1 ? j : -1);
     s.lower = p.lower, s.upper = p.upper;
   } else {
     s.lower = s.upper = Eigen::VectorXd::Zero(m);
@@ -212,7 +213,8 @@ void check_mimo_state(const MimoState& s, Eigen::Index n, Eigen::Index p, Eigen:
   if (tube) {
     check::shape(s.lower, m, 1, "state.tube lower");
     check::shape(s.upper, m, 1, "state.tube upper");
-    for (Eigen::Index j = 0; j < m; ++j) check::band(s.lower(j), s.upper(j), "state.tube");
+    for (Eigen::Index j = 0; j < m; ++j)
+      check::band(s.lower(j), s.upper(j), "state.tube", -1, m > 1 ? j : -1);
   }
 }
 
@@ -278,7 +280,8 @@ bool check_mimo_inputs(bool tube_enabled, Eigen::Index steps, Eigen::Index m,
     }
     for (Eigen::Index k = 0; k < lower.rows(); ++k) {
       for (Eigen::Index j = 0; j < m; ++j) {
-        band_at(lower(k, j), upper(k, j), lower.rows() > 1 ? first + k : -1, m > 1 ? j : -1);
+        check::band(lower(k, j), upper(k, j), "tube", lower.rows() > 1 ? first + k : -1,
+                    m > 1 ? j : -1);
       }
     }
   }

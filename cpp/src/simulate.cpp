@@ -45,18 +45,6 @@ void throw_bad_sample(Eigen::Index k, bool finite, const char* what, double max_
                                " (the closed loop is diverging)");
 }
 
-void band_at(double lower, double upper, Eigen::Index step, Eigen::Index input) {
-  if (std::isfinite(lower) && std::isfinite(upper) && lower <= upper) return;
-  std::string where;
-  if (step >= 0) where = " at step " + std::to_string(step);
-  if (input >= 0) where += (step >= 0 ? ", input " : " at input ") + std::to_string(input);
-  try {
-    check::band(lower, upper, "tube");
-  } catch (const InvalidParameter& e) {
-    throw InvalidParameter("tube", e.reason() + where);
-  }
-}
-
 bool check_run_inputs(bool tube_enabled, Eigen::Index steps,
                       const Eigen::Ref<const Eigen::VectorXd>& r,
                       const Eigen::Ref<const Eigen::VectorXd>& lower,
@@ -80,7 +68,7 @@ bool check_run_inputs(bool tube_enabled, Eigen::Index steps,
     sized(upper, "tube upper");
     const Eigen::Index k_max = std::max(lower.size(), upper.size());
     for (Eigen::Index k = 0; k < k_max; ++k) {
-      band_at(at(lower, k), at(upper, k), k_max > 1 ? first + k : -1, -1);
+      check::band(at(lower, k), at(upper, k), "tube", k_max > 1 ? first + k : -1);
     }
   }
   if (d.size() != 0) {

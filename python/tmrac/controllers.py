@@ -173,8 +173,7 @@ class _Controller:
                 "tube: a tube controller cannot be made classical; build one with tube=None"
             )
         lower, upper = _params.tube(band)
-        if not self._set_band(lower, upper):
-            raise InvalidParameterError(f"tube: need finite lower <= upper, got ({lower}, {upper})")
+        self._set_band(lower, upper)  # C++ judges the values
 
     @property
     def objective(self):
@@ -451,10 +450,7 @@ class MimoStateFeedbackTMRAC(_Controller, _core.MimoStateFeedbackTMRAC):
             raise InvalidParameterError("tube", f"expected (lower, upper), got {band!r}") from exc
         lower = _params._per_input("tube", lower, self.inputs)
         upper = _params._per_input("tube", upper, self.inputs)
-        if not self._set_band(lower, upper):
-            raise InvalidParameterError(
-                "tube", f"need finite lower <= upper for every input, got ({lower}, {upper})"
-            )
+        self._set_band(lower, upper)  # C++ judges the values
 
     def get_state(self) -> dict:
         """The adapted state as a plain dict of numpy arrays (versioned); ``set_state`` of a

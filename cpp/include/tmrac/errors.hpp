@@ -83,7 +83,9 @@ void hurwitz(const Eigen::MatrixXd& m, const char* name);
 
 void positive(double value, const char* name);
 void sign(int s, const char* name);
-void band(double lower, double upper, const char* name);
+//! lower <= upper, both finite; a step and an input of a band (where >= 0) are named in the error.
+void band(double lower, double upper, const char* name, Eigen::Index step = -1,
+          Eigen::Index input = -1);
 
 //! Fixed-size instantiations accept only their own size.
 template <int Fixed>

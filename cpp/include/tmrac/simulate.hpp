@@ -145,10 +145,6 @@ void check_sample(Eigen::Index k, const Vector& x, double u_or_y, const Simulati
   }
 }
 
-//! check::band for a band of a run: `step` (unless < 0) and `input` (unless < 0) are named in
-//! the error, so that a per-step band's bad entry is found.
-void band_at(double lower, double upper, Eigen::Index step, Eigen::Index input);
-
 //! Checks a per-step preferred point (empty: none) against the band of each step
 //! (lower/upper empty: `band`) and the objective (Preference::value). `first`: the run's
 //! step of entry 0 (a window's first step), for the messages.
