@@ -510,3 +510,34 @@ def test_a_python_control_nonlinear_system_is_a_plant():
     assert np.array_equal(by_control.u, by_f.u)
     assert np.max(np.abs(by_control.u - compiled.u)) < 1e-12 * np.max(np.abs(compiled.u))
     assert np.max(np.abs(compiled.u)) > 0.1  # the loop moved
+
+
+def test_a_basis_and_what_holds_it_pickle_and_copy():
+    """Controllers and plants with a basis pickle (Dask, processes) and deep-copy (one
+    controller cloned per plant by simulate_many): the copy's basis is the same function."""
+    import copy
+    import pickle
+
+    from tmrac.examples import WING_ROCK_MONOMIALS
+
+    for basis in (
+        tmrac.Basis(constant=True, monomials=WING_ROCK_MONOMIALS),
+        tmrac.Basis(rbf=(CENTERS, [0.5, 1.0, 2.0])),
+        tmrac.Basis(constant=True),
+    ):
+        for twin in (pickle.loads(pickle.dumps(basis)), copy.deepcopy(basis)):
+            assert (twin.size, twin.states) == (basis.size, basis.states)
+            x = np.linspace(-1.5, 1.5, 3 * (basis.states or 1)).reshape(3, -1)
+            np.testing.assert_array_equal(twin.evaluate(x), basis.evaluate(x))
+    basis = tmrac.Basis(constant=True, monomials=WING_ROCK_MONOMIALS)
+    W = np.array([0.8, 0.2314, 0.6918, -0.6245, 0.0095, 0.0214]) / 3
+    plant = tmrac.NonlinearPlant(A=[[0, 1], [0, 0]], B=[[0], [3]], basis=basis, W=W, x0=[0.5, 0])
+    ref_model = tmrac.ReferenceModel(A=[[0, 1], [-4, -2]], B=[[0], [4]])
+    ctrl = tmrac.StateFeedbackTMRAC(
+        ref_model, dt=1e-3, tube=(-0.3, 0.3), B=[[0], [1]], basis=basis, gamma_i=10.0
+    )
+    run = tmrac.simulate(plant, ctrl, 1.0, 0.5)
+    twin = pickle.loads(pickle.dumps((plant, ctrl)))
+    np.testing.assert_array_equal(tmrac.simulate(*twin, 1.0, 0.5).u, run.u)
+    batch = tmrac.simulate_many([plant, plant], ctrl, 1.0, 0.5)  # clones ctrl by deepcopy
+    np.testing.assert_array_equal(batch.u[1], run.u)

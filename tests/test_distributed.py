@@ -146,6 +146,19 @@ def test_concurrent_futures_executors_give_the_same_numbers(client):
         assert_same(remote, local)
 
 
+def test_one_controller_on_a_thread_executor_runs_as_copies():
+    """Chunks on threads share the caller's objects: one controller for all the plants is
+    cloned per chunk, else two chunks step it at once ("in use by another thread")."""
+    plants = [plant(a) for a in np.linspace(0.5, 1.5, 12)]
+    one = ctrl()
+    local = tmrac.simulate_many(plants, ctrl(), 3.0, 0.5)
+    for _ in range(5):
+        with concurrent.futures.ThreadPoolExecutor(2) as pool:
+            remote = tmrac.simulate_many(plants, one, 3.0, 0.5, executor=pool, chunk_size=1)
+        assert_same(remote, local)
+    assert one.u == 0.0 and np.all(one.theta_i_state == 0.0)  # the caller's: never stepped
+
+
 def test_an_error_names_its_case_in_the_whole_run(client):
     plants, ctrls = explicit_cases()
     R = np.full((len(plants), 300), 3.0)

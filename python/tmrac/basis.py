@@ -121,6 +121,14 @@ class Basis:
         _core.evaluate_basis(self._spec, np.zeros((1, n)))
         return self._spec
 
+    def __reduce__(self):
+        # Rebuilt from its terms (the C++ spec does not pickle): controllers and plants that
+        # hold a basis pickle and deep-copy with it.
+        s = self._spec
+        monomials = tuple(zip(s.powers.tolist(), s.abs_powers.tolist()))
+        rbf = (s.centers.copy(), s.sigmas.copy()) if s.centers.shape[0] else None
+        return (Basis, (bool(s.constant), monomials, rbf))
+
     def __repr__(self):
         s = self._spec
         return (

@@ -329,8 +329,8 @@ def simulate_many(
     :func:`tmrac.simulate_many` (``n_threads``: threads per chunk on its worker), plus
     ``progress(cases_done, total)``, called as chunks finish. Each chunk's controllers and
     plants are pickled once, with it; a single controller (cloned for every plant) travels
-    once per chunk and is cloned on the worker. The controllers run as copies on a process or
-    cluster executor: the caller's are left as they were.
+    once per chunk and is cloned on the worker. A single controller always runs as copies, and
+    a list of them on a process or cluster executor: the caller's are left as they were.
 
     Returns the :class:`tmrac.BatchResult` of the whole run, in case order, equal bit for bit
     to the local run; an error names its case in the whole run.
@@ -382,7 +382,9 @@ def simulate_many(
         for lo in range(0, cases, size):
             hi = min(lo + size, cases)
             part_plants = plants if not isinstance(plants, list) else plants[lo:hi]
-            part_ctrls = controllers if single else controllers[lo:hi]
+            # A single controller is cloned per chunk here too: on a thread executor the
+            # chunks would otherwise step the one object at once.
+            part_ctrls = copy.deepcopy(controllers) if single else controllers[lo:hi]
             inputs = (
                 _take(shared_in["r"], lo, hi),
                 t_final,

@@ -963,8 +963,9 @@ def simulate_many(
     executor : dask.distributed.Client or concurrent.futures.Executor, optional
         Run the cases in chunks there (``tmrac.distributed.simulate_many``), each chunk
         by this function on a worker (``n_threads`` threads each), its controllers and plants
-        pickled once; the result is this run's bit for bit, in case order. On a process or
-        cluster executor the controllers run as copies (the caller's are left as they were).
+        pickled once; the result is this run's bit for bit, in case order. A single
+        controller runs as copies there, and a list of them on a process or cluster executor
+        (the caller's are left as they were).
     chunk_size : int, optional
         Cases per chunk with an executor (default: a quarter of the cases per worker, at
         most ``tmrac.distributed.MAX_CHUNK``).
