@@ -201,7 +201,7 @@ def test_brute_force_single_input(name):
         pref_k = None
         if case.get("u_pref"):
             pref_k = 0.9 * math.sin(2.0 * t)
-            assert ctrl.set_u_pref(pref_k)
+            ctrl.set_u_pref(pref_k)  # raises if refused
         u_prev = ctrl.u
         u = ctrl.step(plant.measure(), r)
         assert ctrl.ok
@@ -496,10 +496,24 @@ def test_bad_per_step_u_pref_names_it():
         with pytest.raises(InvalidParameterError) as info:
             tmrac.simulate(plant, ctrl, r=3.0, t_final=0.01, u_pref=bad)
         assert info.value.parameter == "u_pref"
-    # set_u_pref refuses a point outside the band and keeps the old one
+    # set_u_pref refuses, by name, a point outside the band or of another type, and one that
+    # would not act (W = 0, classical), as simulate does; the old point stays
     a, b = ex1_ctrl(tmrac.Objective(W=10.0)), ex1_ctrl(tmrac.Objective(W=10.0))
-    assert a.set_u_pref(0.5) and b.set_u_pref(0.5)
-    assert not a.set_u_pref(1.5) and not a.set_u_pref(np.nan)
+    a.set_u_pref(0.5), b.set_u_pref(0.5)
+    for bad, why in (
+        (1.5, r"1.5 lies outside the band \[-1, 1\]"),
+        (np.nan, "nan lies outside the band"),
+        (True, "expected a real number, got bool"),
+        ("0.5", "expected a real number, got str"),
+    ):
+        with pytest.raises(InvalidParameterError, match=rf"^u_pref: {why}"):
+            a.set_u_pref(bad)
+    for inert in (ex1_ctrl(tmrac.Objective()), ex1_ctrl(None, tube=None)):
+        with pytest.raises(
+            InvalidParameterError,
+            match=r"^u_pref: (the controller's objective has W = 0|a classical)",
+        ):
+            inert.set_u_pref(0.5)
     x = np.array([0.1])
     assert a.step(x, 3.0) == b.step(x, 3.0) and a.uc == b.uc
     fresh = ex1_ctrl(tmrac.Objective(W=10.0))
@@ -698,7 +712,7 @@ def test_per_step_u_pref_of_simulate_is_set_u_pref_before_each_step():
         ctrl = make()
         meas = np.asarray(res.x)[:, 0] if isinstance(ctrl, tmrac.StateFeedbackTMRAC) else res.y
         for k in range(len(t)):
-            assert ctrl.set_u_pref(pref[k])
+            ctrl.set_u_pref(pref[k])
             x = np.array([meas[k]]) if isinstance(ctrl, tmrac.StateFeedbackTMRAC) else meas[k]
             u = ctrl.step(x, r)
             assert np.array_equal(bits(u), bits(res.u[k])), k
@@ -710,7 +724,7 @@ def test_per_step_u_pref_of_simulate_is_set_u_pref_before_each_step():
     res = tmrac.simulate(plant, ex3_ctrl(obj), r=r2, t_final=3.0, u_pref=pref2)
     ctrl = ex3_ctrl(obj)
     for k in range(3000):
-        assert ctrl.set_u_pref(pref2[k])
+        ctrl.set_u_pref(pref2[k])
         u = ctrl.step(np.asarray(res.x)[k], r2[k])
         assert np.array_equal(bits(u), bits(np.asarray(res.u)[k])), k
 

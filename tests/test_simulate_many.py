@@ -112,3 +112,39 @@ def test_errors_name_the_case_and_the_argument():
         tmrac.simulate_many(
             bad, [ctrl(), ctrl(), ctrl()], r=1.0, t_final=0.1, max_abs=1e6, n_threads=2
         )
+
+
+def test_bad_controllers_plants_and_flags_are_named_as_simulate_names_them():
+    ps = plants(2)
+    for bad, got in (("c", "str"), ([ctrl(), "c"], "str"), ([ctrl(), 3], "int")):
+        with pytest.raises(InvalidParameterError, match=rf"^controllers: expected .*got {got}$"):
+            tmrac.simulate_many(ps, bad, r=1.0, t_final=0.1)
+    with pytest.raises(InvalidParameterError, match=r"^plants: expected .*got int$"):
+        tmrac.simulate_many(3, ctrl(), r=1.0, t_final=0.1)
+    for flag in ("no", 1):
+        with pytest.raises(InvalidParameterError, match=r"^allow_nonminimum_phase: must be"):
+            tmrac.simulate_many(ps, ctrl(), r=1.0, t_final=0.1, allow_nonminimum_phase=flag)
+        with pytest.raises(InvalidParameterError, match=r"^allow_nonminimum_phase: must be"):
+            tmrac.simulate(ps[0], ctrl(), r=1.0, t_final=0.1, allow_nonminimum_phase=flag)
+    with pytest.raises(InvalidParameterError, match=r"^allow_nonminimum_phase: applies to output"):
+        tmrac.simulate_many(ps, ctrl(), r=1.0, t_final=0.1, allow_nonminimum_phase=True)
+    python_f = tmrac.NonlinearPlant(f=lambda t, x, u: -x, x0=[0.5, 0.0])
+    wing = tmrac.StateFeedbackTMRAC(
+        tmrac.ReferenceModel(A=[[0, 1], [-4, -2]], B=[[0], [4]]),
+        dt=1e-3,
+        tube=(-0.3, 0.3),
+        B=[[0], [1]],
+        basis=tmrac.Basis(constant=True),
+        gamma_i=10.0,
+    )
+    with pytest.raises(InvalidParameterError, match=r"^plants\[0\]: a NonlinearPlant given by f"):
+        tmrac.simulate_many([python_f], wing, r=0.0, t_final=0.1)
+
+
+def test_signals_none_keeps_every_signal_and_plants_may_be_a_generator():
+    ps = plants(2)
+    every = tmrac.simulate_many((p for p in ps), ctrl(), r=3.0, t_final=0.2, signals=None)
+    assert sorted(every.signals) == sorted(tmrac._core.STATE_FEEDBACK_SIGNALS)
+    one = tmrac.simulate(ps[1], ctrl(), r=3.0, t_final=0.2)
+    for name in every.signals:
+        np.testing.assert_array_equal(every.signals[name][1], getattr(one, name))

@@ -64,6 +64,11 @@ def test_good_configuration_builds():
         (dict(theta_c0=math.nan), "theta_c0"),
         (dict(xr0=[0.0, 0.0]), "xr0"),
         (dict(reference="not a model"), "reference"),
+        (dict(strict="no"), "strict"),  # a truthy string is not True
+        (dict(strict=[0]), "strict"),
+        (dict(M0=-1.0), "M0"),  # inert without sigma0, judged all the same
+        (dict(M0=math.nan), "M0"),
+        (dict(M0=0.0, sigma0=1.0), "M0"),
     ],
 )
 def test_bad_controller_parameter(change, name):

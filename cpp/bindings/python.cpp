@@ -195,6 +195,53 @@ const double* float64_vector(py::handle x, Eigen::Index n) {
   return a.ndim() == 1 && a.shape(0) == n && aligned ? data : nullptr;
 }
 
+//! A step's scalar input: a Python or numpy real number (not a bool, string, None or complex,
+//! which pybind11 would reject with a list of overloads or take silently), else
+//! InvalidParameter naming it.
+double real(py::handle v, const char* name) {
+  if (PyFloat_Check(v.ptr())) return PyFloat_AS_DOUBLE(v.ptr());
+  const bool integer = PyLong_Check(v.ptr()) && !PyBool_Check(v.ptr());
+  const bool numpy_real = !integer && py::hasattr(v, "dtype") && py::hasattr(v, "ndim") &&
+                          v.attr("ndim").cast<int>() == 0 &&
+                          std::string("fiu").find(v.attr("dtype").attr("kind").cast<char>()) !=
+                              std::string::npos;
+  if (!integer && !numpy_real) {
+    const auto type = py::str(py::type::handle_of(v).attr("__name__")).cast<std::string>();
+    throw tmrac::InvalidParameter(name, "expected a real number, got " + type);
+  }
+  return v.cast<double>();
+}
+
+//! x as a C-contiguous float64 array if it holds real numbers (not strings, bools, complex
+//! numbers or objects, which numpy's cast would take or garble), else InvalidParameter.
+py::array_t<double, py::array::c_style> real_array(py::handle x, const char* name) {
+  if (x.is_none()) throw tmrac::InvalidParameter(name, "expected real numbers, got None");
+  const py::array raw = py::array::ensure(x);  // its own dtype
+  if (!raw) {
+    PyErr_Clear();
+    const auto type = py::str(py::type::handle_of(x).attr("__name__")).cast<std::string>();
+    throw tmrac::InvalidParameter(name, "expected real numbers, got " + type);
+  }
+  const char kind = raw.dtype().kind();
+  if (kind != 'f' && kind != 'i' && kind != 'u') {
+    throw tmrac::InvalidParameter(name, "expected real numbers, got an array of " +
+                                            py::str(raw.dtype()).cast<std::string>());
+  }
+  return py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(raw);
+}
+
+//! A float64 vector of n entries from x (read in place when native), or InvalidParameter.
+template <class F>
+decltype(auto) with_vector(py::handle x, Eigen::Index n, const char* name, F&& f) {
+  if (const double* data = float64_vector(x, n)) return f(Eigen::Map<const VectorXd>(data, n));
+  const auto a = real_array(x, name);
+  if (a.ndim() != 1 || a.shape(0) != n) {
+    throw tmrac::InvalidParameter(name, "expected " + std::to_string(n) + " number" +
+                                            (n == 1 ? "" : "s"));
+  }
+  return f(Eigen::Map<const VectorXd>(a.data(), n));
+}
+
 // ---- the signal table (tmrac/records.hpp) -----------------------------------------------------
 
 template <class H>
@@ -491,6 +538,41 @@ std::pair<const char*, F> prop(const char* name, F f) {
 }
 #define TMRAC_GET(name, ...) prop(name, [](const auto& c) { return __VA_ARGS__; })
 
+//! set_u_pref(u_pref) judged: a real number, or one per input (a number: every input's); a
+//! preferred u_c that would not act (classical, nearest_zero, W = 0), a non-finite one or one
+//! outside the band is refused by name, as simulate(u_pref=...) refuses it.
+template <class H>
+void set_u_pref(H& h, py::handle value) {
+  h.visit([&](auto& c) {
+    using std::to_string;
+    const auto& o = c.objective();
+    constexpr bool siso = std::is_same_v<std::decay_t<decltype(o.W)>, double>;
+    if constexpr (siso) {
+      tmrac::detail::check_prefers(c.tube_enabled(), o.preference, o.W != 0.0);
+      const double u = real(value, "u_pref");
+      if (c.set_u_pref(u)) return;
+      throw tmrac::InvalidParameter("u_pref", tmrac::check::num(u) + " lies outside the band [" +
+                                                  tmrac::check::num(c.band().lower) + ", " +
+                                                  tmrac::check::num(c.band().upper) + "]");
+    } else {
+      tmrac::detail::check_prefers(c.tube_enabled(), o.preference, o.W.size() && !o.W.isZero(0.0));
+      const Eigen::Index m = c.inputs();
+      VectorXd u(m);
+      if (PyFloat_Check(value.ptr()) || (PyLong_Check(value.ptr()) && !PyBool_Check(value.ptr())))
+        u.setConstant(value.cast<double>());
+      else with_vector(value, m, "u_pref", [&](const auto& v) { return u = v, 0; });
+      if (c.set_u_pref(u)) return;
+      Eigen::Index j = 0;
+      while (u(j) >= c.lower()(j) && u(j) <= c.upper()(j)) ++j;
+      throw tmrac::InvalidParameter("u_pref", "entry " + to_string(j) + " (" +
+                                                  tmrac::check::num(u(j)) +
+                                                  ") lies outside the band [" +
+                                                  tmrac::check::num(c.lower()(j)) + ", " +
+                                                  tmrac::check::num(c.upper()(j)) + "]");
+    }
+  });
+}
+
 //! What every controller binds alike: its configuration, the last step's signals, the carried
 //! state, and the calls that change it (Value: a band edge or u_pref, a number or m of them).
 template <class Value, class Objective, class Class>
@@ -531,13 +613,9 @@ void bind_common(Class& cls) {
           "_set_objective",
           [](H& h, const Objective& o) { h.visit([&](auto& c) { c.set_objective(o); }); },
           py::arg("objective"))
-      .def(
-          "set_u_pref",
-          [](H& h, const Value& u_pref) {
-            return h.visit([&](auto& c) { return c.set_u_pref(u_pref); });
-          },
-          py::arg("u_pref"),
-          "The preferred u_c of the next steps (SPEC §10); False (unchanged) outside the band.");
+      .def("set_u_pref", &set_u_pref<H>, py::arg("u_pref"),
+           "The preferred u_c of the next steps (SPEC §10), inside the band; InvalidParameterError "
+           "(nothing changed) for a value outside it, or a controller it would not act on.");
 }
 
 //! What both SISO controllers add: the scalar band, the objective, the state's save/restore.
@@ -613,41 +691,6 @@ py::class_<O> bind_objective(py::module_& m, const char* name, const char* doc) 
           [](O& o, bool b) { o.preference = b ? Pref::nearest_zero : Pref::value; })
       .def_readwrite("u_pref", &O::u_pref)
       .def_readwrite("u_bound", &O::u_bound);
-}
-
-//! A step's scalar input: a Python or numpy real number (not a bool, string, None or complex,
-//! which pybind11 would reject with a list of overloads or take silently), else
-//! InvalidParameter naming it.
-double real(py::handle v, const char* name) {
-  if (PyFloat_Check(v.ptr())) return PyFloat_AS_DOUBLE(v.ptr());
-  const bool integer = PyLong_Check(v.ptr()) && !PyBool_Check(v.ptr());
-  const bool numpy_real = !integer && py::hasattr(v, "dtype") && py::hasattr(v, "ndim") &&
-                          v.attr("ndim").cast<int>() == 0 &&
-                          std::string("fiu").find(v.attr("dtype").attr("kind").cast<char>()) !=
-                              std::string::npos;
-  if (!integer && !numpy_real) {
-    const auto type = py::str(py::type::handle_of(v).attr("__name__")).cast<std::string>();
-    throw tmrac::InvalidParameter(name, "expected a real number, got " + type);
-  }
-  return v.cast<double>();
-}
-
-//! x as a C-contiguous float64 array if it holds real numbers (not strings, bools, complex
-//! numbers or objects, which numpy's cast would take or garble), else InvalidParameter.
-py::array_t<double, py::array::c_style> real_array(py::handle x, const char* name) {
-  if (x.is_none()) throw tmrac::InvalidParameter(name, "expected real numbers, got None");
-  const py::array raw = py::array::ensure(x);  // its own dtype
-  if (!raw) {
-    PyErr_Clear();
-    const auto type = py::str(py::type::handle_of(x).attr("__name__")).cast<std::string>();
-    throw tmrac::InvalidParameter(name, "expected real numbers, got " + type);
-  }
-  const char kind = raw.dtype().kind();
-  if (kind != 'f' && kind != 'i' && kind != 'u') {
-    throw tmrac::InvalidParameter(name, "expected real numbers, got an array of " +
-                                            py::str(raw.dtype()).cast<std::string>());
-  }
-  return py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(raw);
 }
 
 //! step(x, r) of state feedback: a native float64 vector is read in place (pybind11's array
@@ -768,18 +811,6 @@ py::dict simulate_many_mimo(const std::vector<HMS*>& ctrls, const std::vector<Ma
         run_mimo(*ctrls[i], pl, steps, pick(r), pick(lower), pick(upper), pick(d), rec, opt,
                  no_pref);
       });
-}
-
-//! A float64 vector of n entries from x (read in place when native), or InvalidParameter.
-template <class F>
-decltype(auto) with_vector(py::handle x, Eigen::Index n, const char* name, F&& f) {
-  if (const double* data = float64_vector(x, n)) return f(Eigen::Map<const VectorXd>(data, n));
-  const auto a = real_array(x, name);
-  if (a.ndim() != 1 || a.shape(0) != n) {
-    throw tmrac::InvalidParameter(name, "expected " + std::to_string(n) + " number" +
-                                            (n == 1 ? "" : "s"));
-  }
-  return f(Eigen::Map<const VectorXd>(a.data(), n));
 }
 
 //! step(x, r, out): u as a float for one input, else written to `out` (a float64 (m,) array,

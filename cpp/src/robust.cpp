@@ -12,6 +12,7 @@ void check(const RobustModification& r, Eigen::Index m, const Eigen::VectorXd& t
   nonneg(r.sigma0, "sigma0");
   nonneg(r.nu, "nu");
   nonneg(r.dead_zone, "dead_zone");
+  nonneg(r.M0, "M0");  // inert with sigma0 = 0, judged all the same
   if (r.sigma0 > 0.0) check::positive(r.M0, "M0");
   if (std::isnan(r.ball_radius) || !(r.ball_radius > 0.0)) {
     throw InvalidParameter("theta_max",

@@ -78,20 +78,24 @@ bool check_run_inputs(bool tube_enabled, Eigen::Index steps,
   return banded;
 }
 
+void check_prefers(bool tube, Objective::Preference preference, bool weighted) {
+  if (!tube) throw InvalidParameter("u_pref", "a classical controller has no u_c to prefer");
+  if (preference != Objective::Preference::value) {
+    throw InvalidParameter("u_pref", "the objective prefers the nearest_zero rule, not a signal");
+  }
+  if (!weighted) {
+    throw InvalidParameter("u_pref", "the controller's objective has W = 0, so a preferred u_c has "
+                                     "no effect (give it an Objective with W > 0)");
+  }
+}
+
 void check_u_pref(const Eigen::Ref<const Eigen::VectorXd>& u_pref, Eigen::Index steps,
                   const Objective& objective, bool tube,
                   const Eigen::Ref<const Eigen::VectorXd>& lower,
                   const Eigen::Ref<const Eigen::VectorXd>& upper, const Band& band,
                   Eigen::Index first) {
   if (u_pref.size() == 0) return;
-  if (!tube) throw InvalidParameter("u_pref", "a classical controller has no u_c to prefer");
-  if (objective.preference != Objective::Preference::value) {
-    throw InvalidParameter("u_pref", "the objective prefers the nearest_zero rule, not a signal");
-  }
-  if (objective.W == 0.0) {
-    throw InvalidParameter("u_pref", "the controller's objective has W = 0, so a preferred u_c has "
-                                     "no effect (give it an Objective with W > 0)");
-  }
+  check_prefers(tube, objective.preference, objective.W != 0.0);
   if (u_pref.size() != 1 && u_pref.size() != steps) {
     throw InvalidParameter("u_pref", "expected 1 value or " + std::to_string(steps) + ", got " +
                                          std::to_string(u_pref.size()));

@@ -193,8 +193,9 @@ class StateFeedbackTMRAC:
     @property
     def _objective(self) -> Objective: ...
     def _set_objective(self, objective: Objective) -> None: ...
-    def set_u_pref(self, u_pref: _Float) -> bool:
-        """The preferred u_c of the next steps (SPEC §10); False (unchanged) outside the band."""
+    def set_u_pref(self, u_pref: _Float) -> None:
+        """The preferred u_c of the next steps (SPEC §10), inside the band;
+        InvalidParameterError (nothing changed) outside it, or where it would not act."""
     def _get_state(self) -> _State: ...
     def _set_state(
         self,
@@ -286,8 +287,9 @@ class OutputFeedbackTMRAC:
     @property
     def _objective(self) -> Objective: ...
     def _set_objective(self, objective: Objective) -> None: ...
-    def set_u_pref(self, u_pref: _Float) -> bool:
-        """The preferred u_c of the next steps (SPEC §10); False (unchanged) outside the band."""
+    def set_u_pref(self, u_pref: _Float) -> None:
+        """The preferred u_c of the next steps (SPEC §10), inside the band;
+        InvalidParameterError (nothing changed) outside it, or where it would not act."""
     def _get_state(self) -> _State: ...
     def _set_state(
         self,
@@ -513,8 +515,9 @@ class MimoStateFeedbackTMRAC:
         """u for the measured state x and reference r (m entries); advances the controller."""
     def _noop(self) -> None: ...
     def _set_objective(self, objective: MimoObjective) -> None: ...
-    def set_u_pref(self, u_pref: _ArrayLike) -> bool:
-        """The preferred u_c of the next steps (SPEC §10); False (unchanged) outside the band."""
+    def set_u_pref(self, u_pref: _ArrayLike) -> None:
+        """The preferred u_c of the next steps (SPEC §10), inside the band;
+        InvalidParameterError (nothing changed) outside it, or where it would not act."""
     def reset(self) -> None:
         """Back to the initial state given at construction."""
     def _set_band(self, lower: _ArrayLike, upper: _ArrayLike) -> None: ...

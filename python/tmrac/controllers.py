@@ -67,8 +67,9 @@ class _Controller:
 
     def _finish_init(self, reference, config):
         self.reference = reference
-        self._config = dict(config, reference=reference, strict=bool(config["strict"]))
-        if config["strict"]:
+        strict = _params.convert(_params.BY_NAME["strict"], config["strict"], {})
+        self._config = dict(config, reference=reference, strict=strict)
+        if strict:
             # An instance attribute, so non-strict controllers keep the direct C++ call.
             core_step = super().step
 

@@ -647,6 +647,7 @@ def simulate(
     max_abs = _arrays.scalar("max_abs", max_abs)
     if not max_abs > 0:
         raise InvalidParameterError(f"max_abs: must be > 0 (inf for no limit), got {max_abs}")
+    allow_nonminimum_phase = _flag("allow_nonminimum_phase", allow_nonminimum_phase)
     from .models import NonlinearPlant
 
     if type(plant).__name__ == "NonlinearIOSystem":
@@ -923,6 +924,25 @@ def _per_case(name, value, t, cases):
     return _sampled(name, value, t)[None, :]  # one row, shared by every case
 
 
+_CONTROLLERS = (StateFeedbackTMRAC, OutputFeedbackTMRAC, _core.MimoStateFeedbackTMRAC)
+
+
+def _flag(name, value):
+    """A True/False argument (not a truthy string or number)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise _arrays.InvalidParameterTypeError(name, f"must be True or False, got {value!r}")
+    return bool(value)
+
+
+def _sequence(name, value, one):
+    """value as a list (a generator once), or InvalidParameterTypeError naming it."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+        raise _arrays.InvalidParameterTypeError(
+            name, f"expected {one} or a sequence of them, got {type(value).__name__}"
+        )
+    return list(value)
+
+
 def simulate_many(
     plants,
     controllers,
@@ -955,9 +975,10 @@ def simulate_many(
         Per-step band, each shared or per case as ``r``.
     n_threads : int
         Worker threads (0: all hardware threads). Results do not depend on it.
-    signals : sequence of str
+    signals : sequence of str or None
         Signals to keep, as named in :class:`SimulationResult` / :class:`OutputFeedbackResult`
-        (``()`` keeps only the metrics, for large studies).
+        (``()`` keeps only the metrics, for large studies; ``None``: all, as in
+        :func:`simulate`).
     allow_nonminimum_phase, max_abs
         As for :func:`simulate`.
     executor : dask.distributed.Client or concurrent.futures.Executor, optional
@@ -998,26 +1019,38 @@ def simulate_many(
             executor=executor,
             chunk_size=chunk_size,
         )
-    if isinstance(
-        controllers, (StateFeedbackTMRAC, OutputFeedbackTMRAC, _core.MimoStateFeedbackTMRAC)
-    ):
-        if (
-            isinstance(plants, LinearPlant)
-            or type(plants).__name__ == "NonlinearPlant"
-            or hasattr(plants, "ninputs")
-        ):
-            plants = [plants]
-        controllers = [controllers] + [copy.deepcopy(controllers) for _ in range(len(plants) - 1)]
-    controllers = list(controllers)
-    if not controllers:
-        raise InvalidParameterError("controllers: need at least one")
-    cases = len(controllers)
-    if (
+    one_plant = (
         isinstance(plants, LinearPlant)
         or type(plants).__name__ == "NonlinearPlant"
         or hasattr(plants, "ninputs")
-    ):
+    )
+    if not one_plant:
+        plants = _sequence("plants", plants, "a tmrac plant")
+    if isinstance(controllers, _CONTROLLERS):
+        plants, one_plant = ([plants] if one_plant else plants), False
+        controllers = [controllers] + [copy.deepcopy(controllers) for _ in range(len(plants) - 1)]
+    controllers = _sequence("controllers", controllers, "a tmrac controller")
+    if not controllers:
+        raise InvalidParameterError("controllers: need at least one")
+    bad = next((c for c in controllers if not isinstance(c, _CONTROLLERS)), None)
+    if bad is not None:
+        raise _arrays.InvalidParameterTypeError(
+            "controllers", f"expected tmrac controllers, got {type(bad).__name__}"
+        )
+    cases = len(controllers)
+    if one_plant:
         plants = [plants] * cases
+    allow_nonminimum_phase = _flag("allow_nonminimum_phase", allow_nonminimum_phase)
+    if allow_nonminimum_phase and not isinstance(controllers[0], OutputFeedbackTMRAC):
+        raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
+    if signals is None:  # as simulate: every signal
+        signals = (
+            _MIMO_SIGNALS
+            if isinstance(controllers[0], _core.MimoStateFeedbackTMRAC)
+            else _core.OUTPUT_FEEDBACK_SIGNALS
+            if isinstance(controllers[0], OutputFeedbackTMRAC)
+            else _core.STATE_FEEDBACK_SIGNALS
+        )
     if isinstance(controllers[0], _core.MimoStateFeedbackTMRAC):
         plants = list(plants)
         if len(plants) != cases:
@@ -1300,6 +1333,10 @@ def _check_plant(plant, ctrl, name="plant"):
             name,
             "expected a tmrac.LinearPlant(A=, B=) or NonlinearPlant for several inputs, "
             f"got {type(plant).__name__}",
+        )
+    if getattr(plant, "f", None) is not None:
+        raise InvalidParameterError(
+            name, "a NonlinearPlant given by f runs in Python: use simulate, not simulate_many"
         )
     if plant.order != ctrl.order or plant.inputs != ctrl.inputs:
         raise InvalidParameterError(

@@ -67,16 +67,8 @@ void simulate(Plant& plant, MimoStateFeedbackTMRAC<N, M, Basis>& ctrl, Eigen::In
                                         count(m, "input"));
   }
   if (u_pref.rows() != 0) {
-    if (!ctrl.tube_enabled()) {
-      throw InvalidParameter("u_pref", "a classical controller has no u_c to prefer");
-    }
-    if (ctrl.objective().preference != Objective::Preference::value) {
-      throw InvalidParameter("u_pref", "the objective prefers the nearest_zero rule, not a signal");
-    }
-    if (ctrl.objective().W.size() == 0 || ctrl.objective().W.isZero(0.0)) {
-      throw InvalidParameter("u_pref", "the controller's objective has W = 0, so a preferred u_c "
-                                       "has no effect (give it an Objective with W > 0)");
-    }
+    const MimoObjective& o = ctrl.objective();
+    detail::check_prefers(ctrl.tube_enabled(), o.preference, o.W.size() && !o.W.isZero(0.0));
   }
   detail::InputWindow window(options, steps);
   window.start();

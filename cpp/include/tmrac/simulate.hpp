@@ -145,6 +145,10 @@ void check_sample(Eigen::Index k, const Vector& x, double u_or_y, const Simulati
   }
 }
 
+//! That a preferred u_c acts on this controller: a tube, Preference::value and W > 0
+//! (`weighted`); else InvalidParameter("u_pref", why).
+void check_prefers(bool tube, Objective::Preference preference, bool weighted);
+
 //! Checks a per-step preferred point (empty: none) against the band of each step
 //! (lower/upper empty: `band`) and the objective (Preference::value). `first`: the run's
 //! step of entry 0 (a window's first step), for the messages.
