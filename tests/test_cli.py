@@ -8,6 +8,8 @@ diverging run must exit 1.
 
 import os
 import struct
+import subprocess
+import sys
 import textwrap
 
 import numpy as np
@@ -250,6 +252,36 @@ def test_run_config(tmp_path):
         assert str(npz["config"]) == SECOND_ORDER
 
 
+def test_run_decimated_prints_the_metrics_of_every_step(tmp_path):
+    """record_every = 50 keeps every 50th row; the table's metrics are still the full run's."""
+    path = tmp_path / "thin.toml"
+    path.write_text(SECOND_ORDER.replace("t_final = 3.0", "t_final = 3.0\nrecord_every = 50"))
+    proc = cli("run", path, "--outdir", tmp_path / "out", "--no-plot")
+    assert proc.returncode == 0, proc.stderr
+    full = tmrac.simulate(
+        tmrac.LinearPlant([[0.0, 1.0], [2.0, -1.0]], [0.0, 1.0], x0=[0.5, 0.0]),
+        tmrac.StateFeedbackTMRAC(
+            tmrac.ReferenceModel([[0.0, 1.0], [-6.0, -5.0]], [0.0, 3.0]),
+            dt=2e-3,
+            tube=(-0.5, 0.5),
+            gamma_p=0.2,
+            gamma_i=np.diag([4.0, 4.0, 2.0]),
+            Q=np.diag([2.0, 1.0]),
+        ),
+        r=lambda tk: 1.0 if tk % 2.0 < 1.0 else -1.0,
+        d=lambda tk: 0.2 * np.sin(2 * np.pi * 1.5 * tk),
+        t_final=3.0,
+    ).summary()
+    row = next(ln for ln in proc.stdout.splitlines() if ln.startswith("tube "))
+    assert row.split()[1:] == [
+        f"{full['peak_abs_u']:.4f}",
+        f"{full['effort_1s']:.4f}",
+        f"{full['effort_total']:.4f}",
+        f"{full['final_abs_e']:.2e}",
+    ]
+    assert "(record_every = 50: the metrics are over every step)" in proc.stdout
+
+
 def test_compare_example1_config(tmp_path):
     proc = cli("compare", os.path.join(CONFIGS, "example1.toml"), "--outdir", tmp_path)
     assert proc.returncode == 0, proc.stderr
@@ -407,11 +439,41 @@ def test_simulation_error_exits_1(tmp_path):
     assert not (tmp_path / "diverge.npz").exists()
 
 
-@pytest.mark.parametrize("args", [[], ["frobnicate"], ["run"], ["run", "x.toml", "--bogus"]])
+SWEEP = os.path.join(CONFIGS, "sweep_gamma.toml")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        [],
+        ["frobnicate"],
+        ["run"],
+        ["run", "x.toml", "--bogus"],
+        ["sweep", SWEEP, "--scheduler", "threads", "--workers", "0"],
+        ["sweep", SWEEP, "--chunk-size", "-1"],
+    ],
+)
 def test_usage_errors_exit_2(args):
     proc = cli(*args)
     assert proc.returncode == 2
     assert len(proc.stderr.splitlines()) == 1 and "tmrac" in proc.stderr
+
+
+def test_an_outdir_that_cannot_be_made_exits_2_before_running(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    proc = cli("run", os.path.join(CONFIGS, "example1.toml"), "--outdir", blocker / "out")
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.splitlines() == [
+        f"tmrac: error: --outdir {blocker / 'out'}: Not a directory"
+    ]
+
+
+def test_python_dash_m_tmrac_is_the_command():
+    proc = subprocess.run(
+        [sys.executable, "-m", "tmrac", "--help"], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0 and "example4" in proc.stdout and "sweep" in proc.stdout
 
 
 def test_missing_config_file_exits_2(tmp_path):

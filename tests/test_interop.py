@@ -75,6 +75,16 @@ def test_to_control_leaves_the_controller_untouched():
         np.testing.assert_array_equal(before[k], after[k])
 
 
+def test_to_control_of_a_mimo_controller_says_what_it_does_not_take():
+    from tmrac import examples
+
+    _, mimo = examples._example3_loop(1e-3)
+    with pytest.raises(InvalidParameterError, match=r"^ctrl: to_control takes a single-input"):
+        interop.to_control(mimo)
+    with pytest.raises(InvalidParameterError, match=r"^ctrl: expected a tmrac controller, got str"):
+        interop.to_control("ctrl")
+
+
 def test_transfer_function_plant_equals_coefficients():
     ref = tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0])
     ctrl = tmrac.OutputFeedbackTMRAC(

@@ -128,6 +128,9 @@ def test_bad_controllers_plants_and_flags_are_named_as_simulate_names_them():
             tmrac.simulate(ps[0], ctrl(), r=1.0, t_final=0.1, allow_nonminimum_phase=flag)
     with pytest.raises(InvalidParameterError, match=r"^allow_nonminimum_phase: applies to output"):
         tmrac.simulate_many(ps, ctrl(), r=1.0, t_final=0.1, allow_nonminimum_phase=True)
+    for chunk in (0, 1, 1.5):  # chunks are an executor's; without one, refused, not ignored
+        with pytest.raises(InvalidParameterError, match=r"^chunk_size: applies to a run on an"):
+            tmrac.simulate_many(ps, ctrl(), r=1.0, t_final=0.1, chunk_size=chunk)
     python_f = tmrac.NonlinearPlant(f=lambda t, x, u: -x, x0=[0.5, 0.0])
     wing = tmrac.StateFeedbackTMRAC(
         tmrac.ReferenceModel(A=[[0, 1], [-4, -2]], B=[[0], [4]]),

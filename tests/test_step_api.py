@@ -91,14 +91,48 @@ def test_diverging_loop_raises_with_step():
         tmrac.simulate(plant, ctrl, r=1.0, t_final=1.0)
 
 
-def test_summary_of_a_decimated_run_has_no_efforts():
-    ctrl = example1_controller()
-    plant = tmrac.LinearPlant([[1.0]], [0.5])
-    full = tmrac.simulate(plant, ctrl, r=3.0, t_final=2.0).summary()
-    thin = tmrac.simulate(plant, ctrl, r=3.0, t_final=2.0, record_every=10).summary()
+def _loops():
+    """(plant, controller, r) of each loop kind simulate runs: state and output feedback,
+    several inputs, and a plant advanced in Python (NonlinearPlant by f)."""
+    from tmrac import examples
+
+    sf = (tmrac.LinearPlant([[1.0]], [0.5]), example1_controller(), 3.0)
+    of_ref = tmrac.ReferenceModel.from_transfer_function([1.0], [1.0, 1.0])
+    of = (
+        tmrac.LinearPlant.from_transfer_function([1.0, 3.0], [1.0, 3.0, -10.0]),
+        tmrac.OutputFeedbackTMRAC(
+            of_ref, order=2, lam=[1.0, 2.0], dt=1e-3, tube=(-1, 1), gamma_i=5.0, gamma_p=0.5
+        ),
+        -2.0,
+    )
+    mimo = (*examples._example3_loop(1e-3), [1.0, -1.0])
+    python_f = (
+        tmrac.NonlinearPlant(f=lambda t, x, u: x + 0.5 * u, x0=[0.0]),
+        example1_controller(),
+        3.0,
+    )
+    return {"sf": sf, "of": of, "mimo": mimo, "python_f": python_f}
+
+
+@pytest.mark.parametrize("kind", ["sf", "of", "mimo", "python_f"])
+def test_summary_of_a_decimated_run_is_over_every_step(kind):
+    """record_every > 1 keeps some rows, but the loop sums the metrics over every step: the
+    summary is the full run's (peak exact; the sums in another order: 1e-12), also when only
+    step 0 was recorded; effort() gives the whole run's."""
+    plant, ctrl, r = _loops()[kind]
+    full_run = tmrac.simulate(plant, ctrl, r, 1.7)
+    full = full_run.summary()
     assert set(full) == {"peak_abs_u", "effort_1s", "effort_total", "final_abs_e"}
-    assert set(thin) == {"peak_abs_u", "final_abs_e"}
-    assert thin["peak_abs_u"] <= full["peak_abs_u"]
+    for every in (7, 100, 1700, 5000):
+        thin_run = tmrac.simulate(plant, ctrl, r, 1.7, record_every=every)
+        thin = thin_run.summary()
+        assert set(thin) == set(full), every
+        assert thin["peak_abs_u"] == full["peak_abs_u"], every
+        for key in ("effort_1s", "effort_total", "final_abs_e"):
+            assert thin[key] == pytest.approx(full[key], rel=1e-12, abs=0), (every, key)
+        assert thin_run.effort() == pytest.approx(full_run.effort(), rel=1e-12)
+        with pytest.raises(tmrac.InvalidParameterError, match="^record_every: effort needs"):
+            thin_run.effort(1.0)
 
 
 def test_submodules_load_on_first_use():

@@ -395,18 +395,37 @@ void parallel_interruptible(std::size_t cases, unsigned n_threads, Progress& can
   job.get();  // rethrows a case's failure (or Interrupted)
 }
 
+//! A decimated run's metrics over every step (tmrac::RunTotals), in out["_totals"]:
+//! (peak |u|, sum of u^2 over the first second, over the run, final |e|).
+struct Totals {
+  tmrac::RunTotals t;
+  Totals(tmrac::SimulationOptions& opt, Eigen::Index steps, double dt) {
+    if (opt.record_every == 1) return;
+    t.steps_1s = std::min<Eigen::Index>(steps, std::llround(1.0 / dt));
+    opt.totals = &t;
+  }
+  void put(py::dict& out, const tmrac::SimulationOptions& opt) const {
+    if (opt.totals)
+      out["_totals"] = py::make_tuple(t.peak_abs_u, t.sum_u2_1s, t.sum_u2, t.final_abs_e);
+  }
+};
+
 //! One run; returns the signals named (read-only).
 template <class H>
-py::dict simulate_one(H& held, const Run& p, const CRefV& r, const CRefV& lo, const CRefV& hi,
+py::dict simulate_one(H& held, Run p, const CRefV& r, const CRefV& lo, const CRefV& hi,
                       const CRefV& d, const std::vector<std::string>& signals) {
-  const py::ssize_t rows = tmrac::recorded_rows(tmrac::detail::run_steps(r, p.opt), p.opt),
-                    n = held.order();
+  const Eigen::Index steps = tmrac::detail::run_steps(r, p.opt);
+  const py::ssize_t rows = tmrac::recorded_rows(steps, p.opt), n = held.order();
   const Dims dims{n, p.A.rows()};
   Pointers<RecordOf<H>> ptr{};
   py::dict out = allocate<RecordOf<H>>(signals, {rows}, dims, ptr, true);
   auto rec = record<RecordOf<H>>(ptr, rows, dims);
-  py::gil_scoped_release release;
-  run_held(held, p, r, lo, hi, d, rec);
+  const Totals totals(p.opt, steps, held.dt());
+  {
+    py::gil_scoped_release release;
+    run_held(held, p, r, lo, hi, d, rec);
+  }
+  totals.put(out, p.opt);
   return out;
 }
 
@@ -595,7 +614,8 @@ void bind_common(Class& cls) {
   cls.def("_noop", [](const H&) {})
       .def(
           "reset", [](H& h) { h.visit([](auto& c) { c.reset(); }); },
-          "Back to the initial state given at construction.")
+          "Back to the initial adapted state given at construction (x_r, theta, u); the band "
+          "and the objective are settings and stay as last set.")
       .def(
           "_set_band",
           [](H& h, const Value& lower, const Value& upper) {
@@ -764,15 +784,19 @@ py::dict simulate_mimo(HMS& held, const MatrixXd& A, const MatrixXd& B, const Ve
                        const std::vector<std::string>& signals, Progress* progress,
                        const CRefRM& u_pref, const MatrixXd& W, const tmrac::BasisSpec& basis,
                        int substeps, py::handle refill, Eigen::Index window) {
-  const auto opt = options(every, max_abs, progress, steps, refill, window);
+  auto opt = options(every, max_abs, progress, steps, refill, window);
   const py::ssize_t rows = tmrac::recorded_rows(steps, opt);
   const Eigen::Index n = held.order(), m = inputs(held), p = basis_size(held);
   const Dims dims{n, n, m, p};
   Pointers<tmrac::MimoRecord> ptr{};
   py::dict out = allocate<tmrac::MimoRecord>(signals, {rows}, dims, ptr, true);
   auto rec = record<tmrac::MimoRecord>(ptr, rows, dims);
-  py::gil_scoped_release release;
-  run_mimo(held, {A, B, x0, W, basis, substeps}, steps, r, lo, hi, d, rec, opt, u_pref);
+  const Totals totals(opt, steps, held.dt());
+  {
+    py::gil_scoped_release release;
+    run_mimo(held, {A, B, x0, W, basis, substeps}, steps, r, lo, hi, d, rec, opt, u_pref);
+  }
+  totals.put(out, opt);
   return out;
 }
 

@@ -379,3 +379,25 @@ TEST_CASE("simulate: inputs refilled window by window give the whole run's rows 
   CHECK_THROWS_AS(tmrac::simulate(plant, ctrl, w.wr, w.wlo, w.whi, w.wd, rec_parts, bad),
                   tmrac::InvalidParameter);
 }
+
+TEST_CASE("simulate: RunTotals of a decimated run are run_metrics of the whole run") {
+  const tt::Case c = tt::three_state();
+  const Eigen::Index steps = 2500, n = 3, every = 7, rows = (steps + every - 1) / every;
+  const VectorXd r = reference_signal(steps, c.p.dt, 1.0), none;
+  tmrac::StateFeedbackTMRAC<> ctrl(tmrac::ReferenceModel(c.A_r, c.b_r), c.p);
+  tmrac::LinearPlant<> plant(c.A, c.b, c.p.dt, VectorXd::Constant(n, 0.1));
+  Storage whole(steps, n), thin(rows, n);
+  auto rec_whole = whole.record(), rec_thin = thin.record();
+  tmrac::simulate(plant, ctrl, r, none, none, none, rec_whole);
+  tmrac::RunTotals totals;
+  totals.steps_1s = 400;
+  tmrac::SimulationOptions o;
+  o.record_every = every, o.totals = &totals;
+  tmrac::simulate(plant, ctrl, r, none, none, none, rec_thin, o);
+  const tmrac::RunMetrics m = tmrac::run_metrics(whole.u, whole.e, c.p.dt);
+  CHECK(totals.peak_abs_u == m.peak_abs_u);
+  CHECK(totals.sum_u2 * c.p.dt == doctest::Approx(m.effort).epsilon(1e-12));
+  CHECK(totals.sum_u2_1s == doctest::Approx(whole.u.head(400).squaredNorm()).epsilon(1e-12));
+  CHECK(totals.final_abs_e == doctest::Approx(m.final_abs_e).epsilon(1e-12));
+  CHECK(tt::bitwise_equal(thin.u(rows - 1), whole.u((rows - 1) * every)));  // rows unchanged
+}

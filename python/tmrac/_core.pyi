@@ -519,7 +519,8 @@ class MimoStateFeedbackTMRAC:
         """The preferred u_c of the next steps (SPEC §10), inside the band;
         InvalidParameterError (nothing changed) outside it, or where it would not act."""
     def reset(self) -> None:
-        """Back to the initial state given at construction."""
+        """Back to the initial adapted state given at construction (x_r, theta, u); the band
+        and the objective are settings and stay as last set."""
     def _set_band(self, lower: _ArrayLike, upper: _ArrayLike) -> None: ...
     def _get_state(self) -> tuple[_Array, _Array, _Array, _Array, _Array, _Array]: ...
     def _set_state(

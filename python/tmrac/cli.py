@@ -47,6 +47,25 @@ class _UsageError(Exception):
     pass
 
 
+def _make_outdir(path):
+    """--outdir made before any run, so that a path it cannot be is a usage error (exit 2)."""
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise _UsageError(f"tmrac: error: --outdir {path}: {exc.strerror or exc}") from exc
+
+
+def _at_least_one(text):
+    """An argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr (and exit 2) like a config error."""
 
@@ -113,20 +132,14 @@ def write_result(res, outdir, name, extra=None):
 
 
 def _summary_table(results):
-    """tmrac.examples.effort_table, or peak |u| and final |e| when steps were skipped."""
+    """tmrac.examples.effort_table, with a note for decimated runs."""
     from .examples import effort_table
 
-    if all(res.record_every == 1 for res in results.values()):
-        return effort_table(results)
-    # effort() needs every step; a decimated run only has these two.
-    head = f"{'run':<12}{'peak |u|':>12}{'final |e|':>12}"
-    lines = [head, "-" * len(head)]
-    for name, res in results.items():
-        s = res.summary()  # without the efforts for a decimated run
-        lines.append(f"{name:<12}{s['peak_abs_u']:>12.4f}{s['final_abs_e']:>12.2e}")
+    table = effort_table(results)
     every = max(res.record_every for res in results.values())
-    lines.append(f"(record_every = {every}: the effort ∫u² needs every step, not shown)")
-    return "\n".join(lines)
+    if every == 1:
+        return table
+    return table + f"\n(record_every = {every}: the metrics are over every step)"
 
 
 def _pyplot():
@@ -161,7 +174,7 @@ def _report(written):
 def _cmd_example(args):
     from . import examples
 
-    os.makedirs(args.outdir, exist_ok=True)
+    _make_outdir(args.outdir)
     start = time.perf_counter()
     _progress(args, f"{args.command}: running the tube and classical runs")
     plot = not args.no_plot
@@ -193,7 +206,7 @@ def _cmd_example4(args):
     (``example4_open_loop.npz``: ``t``, ``x``, ``t_escape``, ``bound``)."""
     from . import examples
 
-    os.makedirs(args.outdir, exist_ok=True)
+    _make_outdir(args.outdir)
     start = time.perf_counter()
     _progress(args, "example4: running the four closed loops (basis or not, tube or classical)")
     plot = not args.no_plot
@@ -294,7 +307,7 @@ def _cmd_run(args):
     plot = not args.no_plot
     if plot:
         _pyplot()
-    os.makedirs(args.outdir, exist_ok=True)
+    _make_outdir(args.outdir)
     stem = _stem(args.config)
     if cfg.sweep is not None:
         return _run_sweep(cfg, args, stem, plot)
@@ -333,7 +346,7 @@ def _cmd_compare(args):
     plot = not args.no_plot
     if plot:
         _pyplot()
-    os.makedirs(args.outdir, exist_ok=True)
+    _make_outdir(args.outdir)
     stem = _stem(args.config)
     tube_ctrl = cfg.controller()
     _check_size(cfg, tube_ctrl)
@@ -562,7 +575,7 @@ def _cmd_sweep(args):
     cfg = load_config(args.config)
     if cfg.sweep is None:
         raise cfg.error("sweep", "tmrac sweep needs a [sweep] table (parameter, values)")
-    os.makedirs(args.outdir, exist_ok=True)
+    _make_outdir(args.outdir)
     stem, sw = _stem(args.config), cfg.sweep
     total = len(sw.values)
     signals = () if args.format == "parquet" else None  # Parquet holds the per-case table
@@ -645,8 +658,13 @@ def _add_sweep(sub):
         default="local",
         help="local (default), a Dask scheduler address, or threads",
     )
-    p.add_argument("--workers", type=int, help="workers (local: default the CPUs) or threads")
-    p.add_argument("--chunk-size", type=int, help="cases per chunk (default: chosen per worker)")
+    p.add_argument(
+        "--workers", type=_at_least_one, help="workers (local: default the CPUs) or threads"
+    )
+    p.add_argument(
+        "--chunk-size", type=_at_least_one, help="cases per chunk (default: chosen per worker)"
+    )
+
     p.add_argument("--format", choices=("nc", "parquet"), default="nc", help="output format")
     p.add_argument("--outdir", default="out", help="where the data goes (default: out)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
@@ -758,6 +776,9 @@ def main(argv=None) -> int:
         # numpy's overflow warnings on the way would only add lines to that one-line error.
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             return commands[args.command](args)
+    except _UsageError as exc:  # --outdir, made once the config has loaded
+        print(f"{exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("tmrac: interrupted", file=sys.stderr)
         return 130

@@ -96,8 +96,10 @@ class ComparisonResult:
 
 def effort_table(results) -> str:
     """A plain-text table of :meth:`tmrac.SimulationResult.summary` for named runs (for runs
-    with several inputs: :func:`mimo_effort_table`)."""
-    if any(np.ndim(res.u) == 2 for res in results.values()):
+    with several inputs, every step recorded: :func:`mimo_effort_table`; decimated, their
+    summaries: peak ``|u|`` over every input)."""
+    every_step = all(res.record_every == 1 for res in results.values())
+    if every_step and any(np.ndim(res.u) == 2 for res in results.values()):
         return mimo_effort_table(results)
     head = f"{'run':<12}{'peak |u|':>12}{'∫u² 0-1 s':>14}{'∫u² total':>14}{'final |e|':>12}"
     lines = [head, "-" * len(head)]
@@ -1328,11 +1330,11 @@ def main(argv=None) -> int:
     )
     parser.add_argument(
         "example",
-        choices=["example1", "example2", "example3", "all", "effort_study"],
+        choices=["example1", "example2", "example3", "example4", "all", "effort_study"],
         nargs="?",
         default="all",
-        help="which example to run (default: all three; effort_study: the objectives "
-        "compared on all three, issue #14)",
+        help="which example to run (default: all three; example4: wing rock, SPEC §11; "
+        "effort_study: the objectives compared on all three, issue #14)",
     )
     parser.add_argument("--outdir", default="out", help="where the PNG figures go (default: out)")
     parser.add_argument("--no-plot", action="store_true", help="print the tables only")
@@ -1346,6 +1348,8 @@ def main(argv=None) -> int:
         written += run_example2(args.outdir, not args.no_plot)[1]
     if args.example in ("example3", "all"):
         written += run_example3(args.outdir, not args.no_plot)[1]
+    if args.example == "example4":
+        written += run_example4(args.outdir, not args.no_plot)[1]
     for path in written:
         print("wrote", path)
     return 0

@@ -32,6 +32,11 @@ def to_control(ctrl, name="tmrac"):
     """
     import control
 
+    if type(ctrl).__name__ == "MimoStateFeedbackTMRAC":
+        raise InvalidParameterError(
+            "ctrl: to_control takes a single-input controller; a MimoStateFeedbackTMRAC "
+            "(several inputs, or a basis) has no python-control model here"
+        )
     if not isinstance(ctrl, (StateFeedbackTMRAC, OutputFeedbackTMRAC)):
         raise InvalidParameterError(f"ctrl: expected a tmrac controller, got {type(ctrl).__name__}")
     work = copy.deepcopy(ctrl)

@@ -87,12 +87,14 @@ class _Result:
     _PENDING = frozenset()  # the fields that may be stored pending (_pending_fields)
 
     @classmethod
-    def _of_run(cls, common, signals):
+    def _of_run(cls, common, signals, totals=None):
         """cls(**common, **signals) without the frozen dataclass's per-field __setattr__ (its
         fields and defaults are the same; simulate calls this once per run). A value may be
         a :class:`_Once` for a field declared pending (tests/test_results.py checks)."""
         res = cls.__new__(cls)
         res.__dict__.update(common, **signals, meta={})
+        if totals is not None:  # a decimated run's metrics over every step (summary)
+            res.__dict__["_totals"] = tuple(map(float, totals))
         for value in common.values():  # the record of a run: read-only (C++ marks its own)
             _read_only(value)
         return res
@@ -121,8 +123,12 @@ class _Result:
     def effort(self, t_end=None) -> float:
         """:math:`\\int_0^{t_{end}} u^2 dt` with u held on each step (the sum is exact).
 
-        Needs every step: raises for a run recorded with ``record_every > 1``.
+        A run recorded with ``record_every > 1`` gives the whole run's (``t_end=None``),
+        summed by the loop over every step; other ``t_end`` need every step recorded.
         """
+        totals = getattr(self, "_totals", None)
+        if self.record_every != 1 and totals is not None and t_end is None:
+            return totals[2] * self.dt
         if self.record_every != 1:
             raise InvalidParameterError(
                 "record_every: effort needs every step; this run kept every "
@@ -138,12 +144,21 @@ class _Result:
     def summary(self) -> dict:
         """Peak ``|u|``, ∫u² over the first second and the whole run, final ``|e|``.
 
-        The two efforts need every step: a run with ``record_every > 1`` gives only
-        ``peak_abs_u`` (over the recorded steps) and ``final_abs_e``. A run recorded with
-        ``signals`` gives what its signals allow (``u`` for the first three, ``e`` for the
-        last; or ``x`` and ``xr`` in state feedback) and lists the others under
-        ``"missing"``: ``{name: signal to record}``.
+        A run recorded with ``record_every > 1`` gives all four over every step (the loop
+        sums them as it runs), whatever it recorded. A run recorded with ``signals`` gives
+        what its signals allow (``u`` for the first three, ``e`` for the last; or ``x`` and
+        ``xr`` in state feedback) and lists the others under ``"missing"``:
+        ``{name: signal to record}``.
         """
+        totals = getattr(self, "_totals", None)
+        if self.record_every != 1 and totals is not None:
+            peak, sum_1s, total, final = totals
+            return {
+                "peak_abs_u": peak,
+                "effort_1s": sum_1s * self.dt,
+                "effort_total": total * self.dt,
+                "final_abs_e": final,
+            }
         out, missing = {}, {}
         if self.u is None:
             missing.update(peak_abs_u="u", effort_1s="u", effort_total="u")
@@ -771,7 +786,9 @@ def simulate(
             progress,
             n_steps,
         )
-        return OutputFeedbackResult._of_run(common, {k: out.get(k) for k in _OF_SIGNALS})
+        return OutputFeedbackResult._of_run(
+            common, {k: out.get(k) for k in _OF_SIGNALS}, out.get("_totals")
+        )
     if allow_nonminimum_phase:
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
     # Windowed inputs are gone once the loop has run: it records the tube edges itself.
@@ -810,7 +827,9 @@ def simulate(
         )
         for j, k in enumerate(("xr_lower", "xr_upper")):
             values[k] = once(lambda j=j: edges()[j]) if k in wanted else None
-    return SimulationResult._of_run(common, {k: values.get(k) for k in _SF_SIGNALS})
+    return SimulationResult._of_run(
+        common, {k: values.get(k) for k in _SF_SIGNALS}, out.get("_totals")
+    )
 
 
 def _sf_recorded(signals, derive_edges=True):
@@ -1002,6 +1021,11 @@ def simulate_many(
     """
     import copy
 
+    if executor is None and chunk_size is not None:
+        raise InvalidParameterError(
+            "chunk_size: applies to a run on an executor only (without one the cases run "
+            "across n_threads in one call)"
+        )
     if executor is not None:  # issue #17: chunks on a Dask cluster or an Executor
         from . import distributed
 
@@ -1413,7 +1437,9 @@ def _simulate_mimo(
         inputs=m,
         record_every=every,
     )
-    return MimoSimulationResult._of_run(_squeeze(common, m), _shaped(out, names, rows, n, m, p=p))
+    return MimoSimulationResult._of_run(
+        _squeeze(common, m), _shaped(out, names, rows, n, m, p=p), out.get("_totals")
+    )
 
 
 def _shaped(out, names, rows, n, m, lead=(), p=0):
@@ -1565,6 +1591,9 @@ def _simulate_python_plant(
     rows = -(-n_steps // every)
     rec = {k: [] for k in ("x", "xr", "e", "u", "ua", "uc", "omega", "theta", "theta_c")}
     rec["s"] = []
+    # A decimated run's metrics over every step, as the compiled loop sums them.
+    steps_1s = min(n_steps, round(1.0 / dt))
+    peak, sum_1s, total = 0.0, 0.0, 0.0
     for k in range(n_steps):
         rk = r_arr[0 if r_arr.shape[0] == 1 else k]
         if mimo and lo.shape[0]:
@@ -1580,6 +1609,10 @@ def _simulate_python_plant(
             )
         if not np.max(np.abs(u)) <= max_abs:
             raise _core.SimulationError(f"step {k}: |u| exceeded max_abs = {max_abs!r}")
+        if every > 1:
+            u_arr = np.asarray(u, dtype=float)
+            peak, u2 = max(peak, float(np.max(np.abs(u_arr)))), float(np.sum(u_arr**2))
+            total, sum_1s = total + u2, sum_1s + (u2 if k < steps_1s else 0.0)
         if k % every == 0:
             for key in ("xr", "e", "ua", "uc", "omega", "theta", "theta_c"):
                 rec[key].append(np.array(getattr(ctrl, key), dtype=float))
@@ -1649,4 +1682,7 @@ def _simulate_python_plant(
         del common["inputs"]
     values = {k: out.get(k) if k in wanted else None for k in known}
     values["xr_lower"] = values["xr_upper"] = None
-    return (MimoSimulationResult if mimo else SimulationResult)._of_run(common, values)
+    totals = None
+    if every > 1 and n_steps:
+        totals = (peak, sum_1s, total, float(np.linalg.norm(np.atleast_1d(ctrl.e))))
+    return (MimoSimulationResult if mimo else SimulationResult)._of_run(common, values, totals)

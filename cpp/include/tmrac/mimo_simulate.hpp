@@ -115,6 +115,7 @@ void simulate(Plant& plant, MimoStateFeedbackTMRAC<N, M, Basis>& ctrl, Eigen::In
       restore();
       detail::throw_diverged(k, ctrl.status(), options);
     }
+    if (options.totals) options.totals->add(k, u);
     if (k % every == 0) {
       const Eigen::Index j = k / every;
       if (out.x.size()) detail::put_row(out.x, j, x);
@@ -149,6 +150,7 @@ void simulate(Plant& plant, MimoStateFeedbackTMRAC<N, M, Basis>& ctrl, Eigen::In
     }
   }
   restore();
+  if (options.totals && steps > 0) options.totals->finish(ctrl.e());
   if (options.progress) options.progress->store(steps, std::memory_order_relaxed);
 }
 

@@ -39,6 +39,33 @@ class SimulationError : public std::runtime_error {
 //! the controller's band); d: per-step input disturbance (empty: none).
 //! Throws InvalidParameter for bad inputs before the loop, SimulationError
 //! if the loop stops producing finite values.
+//! A run's metrics over every step, for a run that records only every k-th: the largest |u|
+//! (of any input), the sums of u^T u over the first `steps_1s` steps and over all (times dt:
+//! the efforts), and the norm of e after the last step.
+struct RunTotals {
+  Eigen::Index steps_1s{0};  //!< set by the caller
+  double peak_abs_u{0.0}, sum_u2_1s{0.0}, sum_u2{0.0};
+  double final_abs_e{std::numeric_limits<double>::quiet_NaN()};
+
+  void add(Eigen::Index k, double u) noexcept { add(k, std::abs(u), u * u); }
+  template <class U>
+  void add(Eigen::Index k, const Eigen::MatrixBase<U>& u) noexcept {
+    add(k, u.cwiseAbs().maxCoeff(), u.squaredNorm());
+  }
+  void finish(double e) noexcept { final_abs_e = std::abs(e); }
+  template <class E>
+  void finish(const Eigen::MatrixBase<E>& e) noexcept {
+    final_abs_e = e.norm();
+  }
+
+ private:
+  void add(Eigen::Index k, double abs_u, double u2) noexcept {
+    peak_abs_u = std::max(peak_abs_u, abs_u);
+    sum_u2 += u2;
+    if (k < steps_1s) sum_u2_1s += u2;
+  }
+};
+
 struct SimulationOptions {
   //! Stop with SimulationError once |u| or any |x| exceeds this (a diverging loop).
   double max_abs{std::numeric_limits<double>::infinity()};
@@ -62,6 +89,8 @@ struct SimulationOptions {
   bool (*refill)(void* refill_data, Eigen::Index first, Eigen::Index count){nullptr};
   void* refill_data{nullptr};
   Eigen::Index window{0};
+  //! If set, filled with the run's metrics over every step (whatever record_every keeps).
+  RunTotals* totals{nullptr};
 };
 
 //! A run stopped by SimulationOptions::stop (e.g. Ctrl-C); `step()` steps were done.
@@ -236,6 +265,7 @@ struct LoopSupport {
       ctrl.set_band(band.lower, band.upper);
       throw_diverged(k, ctrl.status(), options);
     }
+    if (options.totals) options.totals->add(k, u);
   }
 
   void advance(Eigen::Index k, double r) {
@@ -250,6 +280,7 @@ struct LoopSupport {
 
   void finish(Eigen::Index steps) {
     ctrl.set_band(band.lower, band.upper);
+    if (options.totals && steps > 0) options.totals->finish(ctrl.e());
     if (options.progress) options.progress->store(steps, std::memory_order_relaxed);
   }
 };
