@@ -321,9 +321,7 @@ def test_wrong_shape_passes_tmrac_message_with_key_and_line():
     )
     text = BASE.replace("b = [0.5]", "b = [0.5, 1.0]")
     err = error_of(text)
-    assert (
-        str(err) == f"plant.b: expected 1 entries, got 2 (line {line_of(text, 'b = [0.5, 1.0]')})"
-    )
+    assert str(err) == f"plant.b: expected 1 entry, got 2 (line {line_of(text, 'b = [0.5, 1.0]')})"
 
 
 def test_tmrac_parameter_names_map_back_to_keys():

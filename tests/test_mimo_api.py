@@ -588,3 +588,12 @@ def test_simulate_many_clones_one_mimo_controller():
     for k, p in enumerate(plants):
         one = tmrac.simulate(p, make(tube=([-0.3, -0.6], [0.4, 0.2])), r=r_of, t_final=N * DT)
         np.testing.assert_array_equal(batch.u[k], one.u)
+
+
+def test_repr_shows_the_band_as_the_single_input_repr_does():
+    ctrl = make()
+    assert repr(ctrl).startswith(f"MimoStateFeedbackTMRAC(order={N_}, inputs={M_}, dt={DT},")
+    assert "tube=(-0.5, 0.5)," in repr(ctrl)
+    ctrl.tube = ([-0.2, -0.5], [0.5, 0.5])
+    assert "tube=([-0.2, -0.5], 0.5)," in repr(ctrl)
+    assert "tube=None," in repr(make(tube=None))

@@ -192,3 +192,24 @@ def test_savefig_writes_png(run, which, tmp_path):
     width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
     assert (width, height) == (7 * 40, 6 * 40)  # figsize (7, 6) at 40 dpi
     assert data[-8:-4] == b"IEND"  # complete file, not truncated
+
+
+def test_a_run_without_the_drawn_signals_is_named():
+    """A result recorded with signals=[...] lacking what a figure draws, or something that
+    is not a result: InvalidParameterError naming the argument and the signals."""
+    import tmrac
+    from tmrac import examples
+
+    plant, ctrl = examples._example1_loop(1e-3)
+    only_u = tmrac.simulate(plant, ctrl, 3.0, 0.5, signals=["u"])
+    with pytest.raises(tmrac.InvalidParameterError, match=r"^tube: tube_comparison draws x, xr"):
+        only_u.plot()
+    with pytest.raises(tmrac.InvalidParameterError, match=r"^res: regressor_and_gains draws omega"):
+        tplot.regressor_and_gains(only_u)
+    full = tmrac.simulate(plant, ctrl, 3.0, 0.5)
+    with pytest.raises(tmrac.InvalidParameterError, match=r"^classical: expected a result"):
+        full.plot("x")
+    p3, c3 = examples._example3_loop(1e-3)
+    mimo_u = tmrac.simulate(p3, c3, [1.0, -1.0], 0.5, signals=["u"])
+    with pytest.raises(tmrac.InvalidParameterError, match=r"^tube: mimo_comparison draws x"):
+        tplot.mimo_comparison(mimo_u)

@@ -64,7 +64,8 @@ Eigen::VectorXd checked_lambda(const Eigen::VectorXd& lambda, Eigen::Index n) {
   if (lambda.size() != n) {
     throw InvalidParameter("lam", "must have degree n - 1 = " + std::to_string(n - 1) + " (" +
                                       std::to_string(n) + " coefficients), got " +
-                                      std::to_string(lambda.size()) + " coefficients");
+                                      std::to_string(lambda.size()) +
+                                      (lambda.size() == 1 ? " coefficient" : " coefficients"));
   }
   if (lambda(0) != 1.0) throw InvalidParameter("lam", "must be monic (leading coefficient 1)");
   if (!poly::hurwitz(lambda)) throw InvalidParameter("lam", "must be Hurwitz");

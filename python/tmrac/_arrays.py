@@ -69,7 +69,8 @@ def vector(name, value, n=None):
     if arr.ndim != 1:
         raise InvalidParameterError(f"{name}: expected a vector, got shape {arr.shape}")
     if n is not None and arr.shape != (n,):
-        raise InvalidParameterError(f"{name}: expected {n} entries, got {arr.shape[0]}")
+        entries = "entry" if n == 1 else "entries"
+        raise InvalidParameterError(f"{name}: expected {n} {entries}, got {arr.shape[0]}")
     return arr
 
 

@@ -519,10 +519,17 @@ class MimoStateFeedbackTMRAC(_Controller, _core.MimoStateFeedbackTMRAC):
             upper=upper,
         )
 
+    def _tube_text(self):
+        """The band as the SISO repr shows it: one number per edge when every input has the
+        same, else one per input; None for classical MRAC."""
+        if self.tube is None:
+            return None
+        return tuple(float(e[0]) if np.all(e == e[0]) else e.tolist() for e in self.tube)
+
     def __repr__(self):
         return (
             f"MimoStateFeedbackTMRAC(order={self.order}, inputs={self.inputs}, dt={self.dt}, "
-            f"tube={self.tube is not None}, sign={self.sign.tolist()}, eps={self.eps})"
+            f"tube={self._tube_text()}, sign={self.sign.tolist()}, eps={self.eps})"
         )
 
 

@@ -20,6 +20,33 @@ LOWER_EDGE = dict(color="tab:purple", ls="--", lw=1.0)
 UPPER_EDGE = dict(color="tab:orange", ls="-.", lw=1.0)
 
 
+def _drawn(res, names, figure, arg):
+    """res, checked to be a run that recorded the signals ``figure`` draws (else the error
+    names the argument and the signals to record)."""
+    from ._errors import InvalidParameterError, InvalidParameterTypeError
+
+    if not (hasattr(res, "t") and hasattr(res, "record_every")):
+        raise InvalidParameterTypeError(
+            arg, f"expected a result of tmrac.simulate, got {type(res).__name__}"
+        )
+    missing = [k for k in names if getattr(res, k, None) is None]
+    if missing:
+        raise InvalidParameterError(
+            arg,
+            f"{figure} draws {', '.join(missing)}, which this run did not record "
+            "(simulate(..., signals=[...]) with them, or signals=None)",
+        )
+    return res
+
+
+def _output_signals(res):
+    return (
+        ("y", "yr", "yr_lower", "yr_upper")
+        if hasattr(res, "yr")
+        else ("x", "xr", "xr_lower", "xr_upper")
+    )
+
+
 def _outputs(res, component):
     """(y, y_r, y_r^-, y_r^+) of a state-feedback (one state component) or output-feedback run."""
     if hasattr(res, "yr"):
@@ -55,6 +82,9 @@ def tube_comparison(tube, classical=None, component=0, title=None):
     title : str, optional
         The figure's title.
     """
+    _drawn(tube, ("u",) + _output_signals(tube), "tube_comparison", "tube")
+    if classical is not None:
+        _drawn(classical, ("u",), "tube_comparison", "classical")
     if _inputs(tube) > 1:
         return mimo_comparison(tube, classical, title=title)
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
@@ -119,6 +149,9 @@ def mimo_comparison(tube, classical=None, inputs=None, components=None, names=No
     from the same start by ``r + u_c⁻`` and ``r + u_c⁺`` on every input at once. For a
     reference of decoupled axes (Example 3) each axis's edge is that axis's band alone.
     """
+    _drawn(tube, ("u", "x", "xr", "xr_lower", "xr_upper"), "mimo_comparison", "tube")
+    if classical is not None:
+        _drawn(classical, ("u", "x"), "mimo_comparison", "classical")
     m = _inputs(tube)
     n = tube.x.shape[1]
     inputs = list(range(m)) if inputs is None else [int(i) for i in inputs]
@@ -235,6 +268,9 @@ def regressor_and_gains(res, title=None):
     The figure's title is ``title`` followed by what it shows (the title says so even when
     ``title`` is None). A run with several inputs shows every column of ``Θ`` (one line
     style per input) and the diagonal of ``Θ_c``."""
+    _drawn(res, ("omega", "theta"), "regressor_and_gains", "res")
+    if res.tube:
+        _drawn(res, ("theta_c",), "regressor_and_gains", "res")
     if _inputs(res) > 1:
         return _mimo_regressor_and_gains(res, title)
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
