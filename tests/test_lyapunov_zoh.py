@@ -62,3 +62,23 @@ def test_controller_reference_discretisation_matches_scipy():
     Ad, Bd, *_ = cont2discrete((A, b[:, None], np.eye(2), np.zeros((2, 1))), dt, method="zoh")
     np.testing.assert_allclose(ctrl.Phi_r, Ad, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(ctrl.Gamma_r, Bd[:, 0], rtol=1e-12, atol=1e-15)
+
+
+def test_bad_arguments_are_named():
+    """tmrac.zoh and tmrac.solve_lyapunov convert and name their arguments as the
+    controllers do: InvalidParameterError (a ValueError), not pybind11's overload list."""
+    cases = [
+        (lambda: tmrac.zoh([[-1.0]], [1.0], "0.1"), r"^dt: expected a number, got '0.1'$"),
+        (lambda: tmrac.zoh([[-1.0]], [1.0, 2.0], 0.1), r"^b: expected 1 entry, got 2$"),
+        (lambda: tmrac.zoh([[-1.0]], [1.0], -1.0), r"^dt: must be > 0"),
+        (lambda: tmrac.zoh([[-1.0]], [True], 0.1), r"^b: expected real numbers"),
+        (lambda: tmrac.solve_lyapunov([[1.0]], [[1.0]]), r"^A: must be Hurwitz"),
+        (lambda: tmrac.solve_lyapunov([[-1.0, 0.0]], [[1.0]]), r"^A: must be a non-empty square"),
+        (lambda: tmrac.solve_lyapunov([[-1.0]], [[-1.0]]), r"^Q\b"),
+        (lambda: tmrac.solve_lyapunov([[-1.0]], "1"), r"^Q: expected"),
+    ]
+    for call, match in cases:
+        with pytest.raises(tmrac.InvalidParameterError, match=match):
+            call()
+    Phi, Gamma = tmrac.zoh([[-1.0]], [[1.0]], 0.1)  # a column b is a vector
+    np.testing.assert_allclose([Phi[0, 0], Gamma[0]], [np.exp(-0.1), 1 - np.exp(-0.1)], rtol=1e-15)

@@ -151,3 +151,28 @@ def test_signals_none_keeps_every_signal_and_plants_may_be_a_generator():
     one = tmrac.simulate(ps[1], ctrl(), r=3.0, t_final=0.2)
     for name in every.signals:
         np.testing.assert_array_equal(every.signals[name][1], getattr(one, name))
+
+
+def test_per_case_inputs_may_be_a_list_of_callables_or_arrays():
+    ps = plants(2)
+    batch = tmrac.simulate_many(
+        ps, ctrl(), r=[lambda s: 3.0 + 0.0 * s, np.full(300, -1.0)], t_final=0.3, signals=("u",)
+    )
+    for k, r in enumerate((np.full(300, 3.0), np.full(300, -1.0))):
+        one = tmrac.simulate(ps[k], ctrl(), r=r, t_final=0.3)
+        np.testing.assert_array_equal(batch.u[k], one.u)
+    import concurrent.futures
+
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:  # chunks sample it as this run does
+        chunked = tmrac.simulate_many(
+            ps,
+            ctrl(),
+            r=[lambda s: 3.0 + 0.0 * s, np.full(300, -1.0)],
+            t_final=0.3,
+            signals=("u",),
+            executor=pool,
+            chunk_size=1,
+        )
+    np.testing.assert_array_equal(chunked.u, batch.u)
+    with pytest.raises(InvalidParameterError, match=r"^r\[1\]: expected 300 samples"):
+        tmrac.simulate_many(ps, ctrl(), r=[np.ones(300), np.ones(299)], t_final=0.3)

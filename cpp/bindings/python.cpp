@@ -901,8 +901,10 @@ PYBIND11_MODULE(_core, m) {
   m.attr("OUTPUT_FEEDBACK_SIGNALS") = signal_names<tmrac::OutputFeedbackRecord>();
 
   using tmrac::check::shape;
-  m.def("solve_lyapunov", &tmrac::solve_lyapunov, py::arg("A"), py::arg("Q"),
-        "P solving A^T P + P A + Q = 0.");
+  m.def(
+      "solve_lyapunov",
+      [](const MatrixXd& A, const MatrixXd& Q) { return tmrac::solve_lyapunov(A, Q, "A"); },
+      py::arg("A"), py::arg("Q"), "P solving A^T P + P A + Q = 0.");
   m.def(
       "zoh",
       [](const MatrixXd& A, const VectorXd& b, double dt) {

@@ -11,8 +11,9 @@ namespace tmrac {
 // of X at a time by forward substitution, the lower-triangular system
 // (T^H + t_jj I) x_j = c_j - sum_{k<j} t_kj x_k. Its diagonal conj(t_ii) + t_jj has
 // real part < 0 for a Hurwitz A, so every system is nonsingular.
-Eigen::MatrixXd solve_lyapunov(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Q) {
-  check::hurwitz(A, "A_r");
+Eigen::MatrixXd solve_lyapunov(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Q,
+                               const char* a_name) {
+  check::hurwitz(A, a_name);
   check::shape(Q, A.rows(), A.cols(), "Q");
   check::positive_definite(Q, "Q");
   const Eigen::Index n = A.rows();

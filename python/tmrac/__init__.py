@@ -5,7 +5,7 @@ a thin numpy layer over them.
 """
 
 from . import interop
-from ._core import InvalidParameterError, SimulationError, StepStatus, solve_lyapunov, zoh
+from ._core import InvalidParameterError, SimulationError, StepStatus
 from ._errors import InvalidParameterTypeError
 from ._version import __version__
 from .basis import Basis
@@ -15,6 +15,7 @@ from .controllers import (
     OutputFeedbackTMRAC,
     StateFeedbackTMRAC,
 )
+from .discretization import solve_lyapunov, zoh
 from .distributed import sweep
 from .models import LinearPlant, NonlinearPlant, ReferenceModel
 from .objective import Objective, box_qp

@@ -235,12 +235,7 @@ def _split_input(name, value, cases, mimo):
     if callable(value):
         return value
     if mimo:
-        if (
-            isinstance(value, (list, tuple))
-            and len(value) == cases
-            and cases > 1
-            and not all(np.isscalar(v) for v in value)
-        ):
+        if _simulation()._per_case_list(value, cases):
             return _Rows(list(value), True)
         if isinstance(value, (list, tuple)):  # shared: never to be read per case in a chunk
             with contextlib.suppress(ValueError, TypeError):
@@ -362,6 +357,10 @@ def simulate_many(
     dt = getattr(ctrl0, "dt", None)
     shared_in = {}
     for name, value in (("r", r), ("d", d)):
+        if not mimo and dt is not None and _simulation()._per_case_list(value, cases):
+            # one entry per case (callables among them): sampled here, as the local run does
+            sim = _simulation()
+            value = sim._per_case(name, value, np.arange(sim._steps(t_final, dt)) * dt, cases)
         value = _split_input(name, value, cases, mimo)
         shared_in[name] = value if mimo else _presample(name, value, dt, t_final)
     if tube is not None and isinstance(tube, (tuple, list)) and len(tube) == 2:

@@ -927,9 +927,23 @@ class BatchResult:
         )
 
 
+def _per_case_list(value, cases):
+    """Whether value is one input per case: a list of ``cases`` entries, not all numbers
+    (those are one per-step array shared by the cases)."""
+    return (
+        isinstance(value, (list, tuple))
+        and cases > 1
+        and len(value) == cases
+        and not all(np.isscalar(v) for v in value)
+    )
+
+
 def _per_case(name, value, t, cases):
     """A signal for every case: shared (number, (N,) array, callable: one row) or per case
-    ((cases, N))."""
+    ((cases, N), or a list of one number, (N,) array or callable per case)."""
+    if _per_case_list(value, cases):
+        rows = [_sampled(f"{name}[{i}]", v, t) for i, v in enumerate(value)]
+        return np.ascontiguousarray(np.stack(rows))
     if not callable(value):
         arr = np.asarray(value, dtype=float) if not isinstance(value, np.ndarray) else value
         if arr.ndim == 2:
@@ -987,7 +1001,8 @@ def simulate_many(
         the gains); a single controller is cloned for every plant. Each is reset first and
         left in its final state, as by :func:`simulate`.
     r, d : float, array (N,), callable, or array (cases, N)
-        Shared by all cases, or one row per case.
+        Shared by all cases, or one row per case (also a list of one number, (N,) array or
+        callable per case).
     t_final : float
         Horizon [s]; all controllers must share one ``dt``.
     tube : None or (lower, upper)
@@ -1499,12 +1514,7 @@ def _simulate_many_mimo(plants, controllers, r, t_final, d, tube, n_threads, sig
             )
 
     def per_case(name, value, optional=False):
-        if (
-            isinstance(value, (list, tuple))
-            and len(value) == cases
-            and cases > 1
-            and not all(np.isscalar(v) for v in value)
-        ):
+        if _per_case_list(value, cases):
             return [
                 _input_rows(f"{name}[{i}]", v, n_steps, m, dt, optional)
                 for i, v in enumerate(value)

@@ -14,7 +14,8 @@ namespace tmrac {
 //! exponential); a state-feedback controller of order 200 builds in 0.2 s and 12 MB,
 //! of order 500 in 3 s and 52 MB (2-core x86-64, -O2). cpp/tests/test_lyapunov.cpp
 //! checks the residual up to order 200.
-//! Throws InvalidParameter naming A_r or Q.
-Eigen::MatrixXd solve_lyapunov(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Q);
+//! Throws InvalidParameter naming A (as `a_name`: the reference model's A_r) or Q.
+Eigen::MatrixXd solve_lyapunov(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Q,
+                               const char* a_name = "A_r");
 
 }  // namespace tmrac
