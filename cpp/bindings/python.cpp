@@ -399,6 +399,7 @@ void parallel_interruptible(std::size_t cases, unsigned n_threads, Progress& can
 //! (peak |u|, sum of u^2 over the first second, over the run, final |e|).
 struct Totals {
   tmrac::RunTotals t;
+  Totals(const Totals&) = delete;  // opt.totals points into it
   Totals(tmrac::SimulationOptions& opt, Eigen::Index steps, double dt) {
     if (opt.record_every == 1) return;
     t.steps_1s = std::min<Eigen::Index>(steps, std::llround(1.0 / dt));

@@ -126,6 +126,11 @@ MimoSetup mimo_setup(const Eigen::MatrixXd& A_r, const Eigen::MatrixXd& B_r,
   s.theta0 = p.theta0.size() == 0 ? Eigen::MatrixXd::Zero(nr, m) : p.theta0;
   check::shape(s.theta0, nr, m, "theta0");
   check::finite(s.theta0, "theta0");
+  if (p.robust.box_lower.size() != 0 || p.robust.box_upper.size() != 0) {
+    throw InvalidParameter("robust.box_lower", "several inputs take the box of Theta_I as "
+                                               "MimoParameters::box_lower/box_upper ((n + p + m) "
+                                               "x m each), not robust.box_*");
+  }
   if (p.box_lower.size() != 0 || p.box_upper.size() != 0) {
     check::shape(p.box_lower, nr, m, "theta_box lower");
     check::shape(p.box_upper, nr, m, "theta_box upper");

@@ -155,6 +155,10 @@ TEST_CASE("construction: fixed-size instantiation given a wrong order") {
     // The reference model's order is what is wrong.
     CHECK(p == "A_r");
   }
+  // Output feedback at a fixed reference order NR: also A_r (its ZOH, fixed at NR, would say A).
+  const tt::OutputFeedbackCase of = tt::output_feedback2();
+  const tmrac::ReferenceModel of_ref(of.reference.A, of.reference.b, of.reference.c);
+  CHECK(tt::thrown_parameter([&] { tmrac::OutputFeedbackTMRAC<2, 2>(of_ref, 2, of.p); }) == "A_r");
   CHECK(tt::thrown_parameter([&] { tmrac::LinearPlant<1>(c3.A, c3.b, 1e-3); }) == "A");
   CHECK(tt::thrown_parameter([&] { tmrac::LinearPlant<3>(c1.A, c1.b, 1e-3); }) == "A");
   CHECK(tt::thrown_parameter([&] { tmrac::LinearPlant<3>(c3.A, c1.b, 1e-3); }) == "b");

@@ -602,6 +602,11 @@ TEST_CASE("mimo validation: each bad parameter is named") {
   expect_rejected("parametrization", [](Example3& c) { c.p.parametrization = 3; });
   expect_rejected("xr0", [](Example3& c) { c.p.xr0 = VectorXd::Zero(3); });
   expect_rejected("xr0", [](Example3& c) { c.p.xr0 = VectorXd::Constant(4, kNaN); });
+  // The SISO place of the box is refused, not ignored: several inputs take it as a matrix.
+  expect_rejected("robust.box_lower", [](Example3& c) {
+    c.p.robust.box_lower = VectorXd::Constant(6, -1.0);
+    c.p.robust.box_upper = VectorXd::Constant(6, 1.0);
+  });
   expect_rejected("theta_box lower", [](Example3& c) {
     c.p.box_lower = MatrixXd::Constant(6, 1, -1.0);
     c.p.box_upper = MatrixXd::Constant(6, 2, 1.0);

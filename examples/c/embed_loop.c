@@ -37,8 +37,9 @@ int main(void) {
     return 1;
   }
   for (k = 0; k < 10000; ++k) {
-    tmrac_step(ctrl, x, r, u, &status); /* never allocates */
-    if (status == TMRAC_STEP_INVALID_INPUT || status == TMRAC_STEP_INVALID_OUTPUT) continue;
+    /* Never allocates; a bad sample (status != TMRAC_STEP_OK) gives the last good u, which is
+       applied all the same. */
+    tmrac_step(ctrl, x, r, u, &status);
     peak = fmax(peak, fabs(u[0]));
     x[0] = Phi[0] * x[0] + Gamma[0] * u[0];
   }

@@ -24,7 +24,7 @@ int main() {
   double peak = 0.0;
   for (int k = 0; k < 10000; ++k) {
     const double u = ctrl.step(plant.state(), 3.0);  // never throws, never allocates
-    if (ctrl.status() != tmrac::StepStatus::ok) continue;  // bad sample: u is the last good one
+    // A bad sample (status() != ok) returns the last good u: it is applied all the same.
     peak = std::fmax(peak, std::fabs(u));
     plant.advance(u);
   }

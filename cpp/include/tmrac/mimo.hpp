@@ -438,8 +438,9 @@ class MimoStateFeedbackTMRAC {
   }
   const MimoObjective& objective() const noexcept { return objective_; }
 
-  //! The preferred u_c of this step (Preference::value); refused unless finite and inside
-  //! the band, entry by entry.
+  //! The preferred u_c of the next steps (Preference::value), an input like r: reset()
+  //! returns to the objective's own; refused unless finite and inside the band, entry by entry.
+  //! It does not judge whether the objective uses it (classical, W = 0: it has no effect).
   template <class Derived>
   bool set_u_pref(const Eigen::MatrixBase<Derived>& u_pref) noexcept {
     if (u_pref.size() != m_) return false;

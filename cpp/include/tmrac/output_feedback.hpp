@@ -61,11 +61,11 @@ class OutputFeedbackTMRAC
   //! order: n, the degree of the plant's denominator D(s).
   OutputFeedbackTMRAC(const ReferenceModel& reference, Eigen::Index order, const Parameters& p)
       : n_(checked_order(order)),
-        reference_(reference),
+        // A_r's order is checked before ref_ (fixed at NR) would name it "A".
+        reference_((check::order<NR>(reference.order(), "A_r"), reference)),
         ref_(reference.A, reference.b, p.dt),
         core_(2 * n_, p),
         dt_(p.dt) {
-    check::order<NR>(reference.order(), "A_r");
     check_output_reference(reference);
     c_r_ = reference.c;
     lambda_ = checked_lambda(p.lambda, n_);

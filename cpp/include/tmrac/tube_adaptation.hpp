@@ -210,7 +210,8 @@ class TubeAdaptation {
   const Objective& objective() const noexcept { return objective_; }
 
   //! The preferred u_c of the next steps (Preference::value), an input like r: reset()
-  //! returns to the objective's own; refused unless finite and inside the band.
+  //! returns to the objective's own; refused unless finite and inside the band. It does not
+  //! judge whether the objective uses it (classical, W = 0: it has no effect).
   bool set_u_pref(double u_pref) noexcept {
     if (!(u_pref >= band_.lower && u_pref <= band_.upper)) return false;
     objective_.u_pref = u_pref;
