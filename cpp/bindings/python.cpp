@@ -195,6 +195,11 @@ const double* float64_vector(py::handle x, Eigen::Index n) {
   return a.ndim() == 1 && a.shape(0) == n && aligned ? data : nullptr;
 }
 
+//! Whether v is a Python float or int (not a bool): for m inputs, every input's value.
+bool python_number(py::handle v) {
+  return PyFloat_Check(v.ptr()) || (PyLong_Check(v.ptr()) && !PyBool_Check(v.ptr()));
+}
+
 //! A step's scalar input: a Python or numpy real number (not a bool, string, None or complex,
 //! which pybind11 would reject with a list of overloads or take silently), else
 //! InvalidParameter naming it.
@@ -565,21 +570,17 @@ template <class H>
 void set_u_pref(H& h, py::handle value) {
   h.visit([&](auto& c) {
     using std::to_string;
-    const auto& o = c.objective();
-    constexpr bool siso = std::is_same_v<std::decay_t<decltype(o.W)>, double>;
-    if constexpr (siso) {
-      tmrac::detail::check_prefers(c.tube_enabled(), o.preference, o.W != 0.0);
+    tmrac::detail::check_prefers(c.tube_enabled(), c.objective());
+    if constexpr (!std::is_same_v<H, HMS>) {
       const double u = real(value, "u_pref");
       if (c.set_u_pref(u)) return;
       throw tmrac::InvalidParameter("u_pref", tmrac::check::num(u) + " lies outside the band [" +
                                                   tmrac::check::num(c.band().lower) + ", " +
                                                   tmrac::check::num(c.band().upper) + "]");
     } else {
-      tmrac::detail::check_prefers(c.tube_enabled(), o.preference, o.W.size() && !o.W.isZero(0.0));
       const Eigen::Index m = c.inputs();
       VectorXd u(m);
-      if (PyFloat_Check(value.ptr()) || (PyLong_Check(value.ptr()) && !PyBool_Check(value.ptr())))
-        u.setConstant(value.cast<double>());
+      if (python_number(value)) u.setConstant(value.cast<double>());
       else with_vector(value, m, "u_pref", [&](const auto& v) { return u = v, 0; });
       if (c.set_u_pref(u)) return;
       Eigen::Index j = 0;
@@ -855,10 +856,7 @@ py::object step_mimo(HMS& h, py::handle x, py::handle r, py::handle out) {
       result = py::reinterpret_borrow<py::object>(out);
     }
     const auto& u = with_vector(x, n, "x", [&](const auto& xv) -> decltype(auto) {
-      // A number is every input's r (as simulate takes it).
-      const bool number = PyFloat_Check(r.ptr()) ||
-                          (PyLong_Check(r.ptr()) && !PyBool_Check(r.ptr()));
-      if (number) {
+      if (python_number(r)) {  // every input's r (as simulate takes it)
         std::array<double, tmrac::box_qp_max_size> buf;
         buf.fill(r.cast<double>());
         return c.step(xv, Eigen::Map<const VectorXd>(buf.data(), m));

@@ -95,7 +95,7 @@ void check_u_pref(const Eigen::Ref<const Eigen::VectorXd>& u_pref, Eigen::Index 
                   const Eigen::Ref<const Eigen::VectorXd>& upper, const Band& band,
                   Eigen::Index first) {
   if (u_pref.size() == 0) return;
-  check_prefers(tube, objective.preference, objective.W != 0.0);
+  check_prefers(tube, objective);
   if (u_pref.size() != 1 && u_pref.size() != steps) {
     throw InvalidParameter("u_pref", "expected 1 value or " + std::to_string(steps) + ", got " +
                                          std::to_string(u_pref.size()));

@@ -418,6 +418,13 @@ def integer(name, value, expect, floats=True):
     return int(value)
 
 
+def flag(name, value):
+    """A True/False argument (not a truthy string or number)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InvalidParameterError(name, f"must be True or False, got {value!r}")
+    return bool(value)
+
+
 def convert(p, value, sizes):
     """``value`` of parameter ``p`` converted for the core; ``sizes`` maps n, m, nr."""
     size = sizes.get(p.size)
@@ -434,9 +441,7 @@ def convert(p, value, sizes):
     if p.kind == "objective":
         return _objective(value)._scalar()
     if p.kind == "bool":
-        if not isinstance(value, (bool, np.bool_)):
-            raise InvalidParameterError(p.name, f"must be True or False, got {value!r}")
-        return bool(value)
+        return flag(p.name, value)
     if value is None:  # box
         return np.zeros(0), np.zeros(0)
     try:

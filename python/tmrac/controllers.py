@@ -67,7 +67,7 @@ class _Controller:
 
     def _finish_init(self, reference, config):
         self.reference = reference
-        strict = _params.convert(_params.BY_NAME["strict"], config["strict"], {})
+        strict = _params.flag("strict", config["strict"])
         self._config = dict(config, reference=reference, strict=strict)
         if strict:
             # An instance attribute, so non-strict controllers keep the direct C++ call.
@@ -566,3 +566,7 @@ OutputFeedbackTMRAC.__doc__ = _with_parameters(
         ]
     ),
 )
+
+
+#: Every controller kind (the compiled MIMO class: what the one-input constructors may return).
+CONTROLLER_KINDS = (StateFeedbackTMRAC, OutputFeedbackTMRAC, _core.MimoStateFeedbackTMRAC)

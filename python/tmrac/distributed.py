@@ -30,8 +30,8 @@ import numpy as np
 
 from . import _core
 from ._core import InvalidParameterError, SimulationError
-from .controllers import OutputFeedbackTMRAC, StateFeedbackTMRAC
-from .models import LinearPlant
+from .controllers import CONTROLLER_KINDS
+from .models import is_one_plant
 
 __all__ = ["Cases", "connect", "iter_sweep", "simulate_many", "sweep", "sweep_config"]
 
@@ -51,8 +51,6 @@ DRAW_BLOCK = 1024
 #: cases share that controller (a copy costs a construction, about a millisecond; a reused
 #: copy is reset by simulate_many, bit for bit a new one).
 _POOL = 64
-
-_CONTROLLERS = (StateFeedbackTMRAC, OutputFeedbackTMRAC, _core.MimoStateFeedbackTMRAC)
 
 
 def _simulation():
@@ -205,14 +203,6 @@ def _renumbered(exc, where, suffix=""):
 # --- inputs shared or per case ----------------------------------------------------------------
 
 
-def _single_plant(plants):
-    return (
-        isinstance(plants, LinearPlant)
-        or type(plants).__name__ == "NonlinearPlant"
-        or hasattr(plants, "ninputs")
-    )
-
-
 class _Rows:
     """An input given per case (rows of an array, or a list for several inputs)."""
 
@@ -331,9 +321,9 @@ def simulate_many(
     to the local run; an error names its case in the whole run.
     """
     pool = _Pool(executor)
-    single = isinstance(controllers, _CONTROLLERS)
+    single = isinstance(controllers, CONTROLLER_KINDS)
     if single:
-        plants = [plants] if _single_plant(plants) else list(plants)
+        plants = [plants] if is_one_plant(plants) else list(plants)
         cases, ctrl0 = len(plants), controllers
     else:
         controllers = list(controllers)
@@ -345,7 +335,7 @@ def simulate_many(
             raise InvalidParameterError(
                 f"controllers: cases {shared[0]} and {shared[1]} share one controller"
             )
-        if not _single_plant(plants):
+        if not is_one_plant(plants):
             plants = list(plants)
             if len(plants) != cases:
                 raise InvalidParameterError(
@@ -631,10 +621,6 @@ def _column(values):
 # --- sweeps -----------------------------------------------------------------------------------
 
 
-def _is_plant(obj):
-    return _single_plant(obj)
-
-
 def _takes(fn, names, what):
     """The parameters among ``names`` that ``fn`` takes (all of them for ``**kwargs``)."""
     try:
@@ -669,13 +655,13 @@ class _Study:
                 raise InvalidParameterError("grid", f"{name!r} is a reserved name")
         self.cases, self.inputs, self.options = cases, inputs, options
         self.plant, self.controller = plant, controller
-        if not (_is_plant(plant) or callable(plant)):
+        if not (is_one_plant(plant) or callable(plant)):
             raise InvalidParameterError(
                 "plant",
                 f"expected a plant or a callable of the parameters, got {type(plant).__name__}",
             )
-        self.plant_takes = None if _is_plant(plant) else _takes(plant, names, "plant")
-        if isinstance(controller, _CONTROLLERS):
+        self.plant_takes = None if is_one_plant(plant) else _takes(plant, names, "plant")
+        if isinstance(controller, CONTROLLER_KINDS):
             self.controller_takes = None
         elif callable(controller):
             self.controller_takes = _takes(controller, names, "controller")

@@ -26,6 +26,15 @@ def coerce_reference(obj, name="reference", need_output=True):
     )
 
 
+def is_one_plant(obj):
+    """Whether obj is one plant (tmrac, or a python-control model), not a sequence of them."""
+    return (
+        isinstance(obj, LinearPlant)
+        or type(obj).__name__ == "NonlinearPlant"
+        or hasattr(obj, "ninputs")
+    )
+
+
 def coerce_plant(obj, name="plant", need_output=True):
     """A LinearPlant, or one made from a python-control StateSpace/TransferFunction (x0 = 0)."""
     if isinstance(obj, LinearPlant):

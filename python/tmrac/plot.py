@@ -49,14 +49,8 @@ def _output_signals(res):
 
 def _outputs(res, component):
     """(y, y_r, y_r^-, y_r^+) of a state-feedback (one state component) or output-feedback run."""
-    if hasattr(res, "yr"):
-        return res.y, res.yr, res.yr_lower, res.yr_upper
-    return (
-        res.x[:, component],
-        res.xr[:, component],
-        res.xr_lower[:, component],
-        res.xr_upper[:, component],
-    )
+    values = [getattr(res, k) for k in _output_signals(res)]
+    return tuple(values) if hasattr(res, "yr") else tuple(v[:, component] for v in values)
 
 
 def _output_label(res, component):

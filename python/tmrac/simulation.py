@@ -9,11 +9,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _arrays, _core
+from . import _arrays, _core, _params
 from ._core import InvalidParameterError
 from ._from_control import is_transfer_function
-from .controllers import OutputFeedbackTMRAC, StateFeedbackTMRAC
-from .models import LinearPlant, coerce_plant
+from .controllers import CONTROLLER_KINDS, OutputFeedbackTMRAC, StateFeedbackTMRAC
+from .models import LinearPlant, coerce_plant, is_one_plant
 
 
 class _Once:
@@ -152,11 +152,11 @@ class _Result:
         """
         totals = getattr(self, "_totals", None)
         if self.record_every != 1 and totals is not None:
-            peak, sum_1s, total, final = totals
+            peak, sum_1s, _, final = totals
             return {
                 "peak_abs_u": peak,
                 "effort_1s": sum_1s * self.dt,
-                "effort_total": total * self.dt,
+                "effort_total": self.effort(),
                 "final_abs_e": final,
             }
         out, missing = {}, {}
@@ -662,7 +662,7 @@ def simulate(
     max_abs = _arrays.scalar("max_abs", max_abs)
     if not max_abs > 0:
         raise InvalidParameterError(f"max_abs: must be > 0 (inf for no limit), got {max_abs}")
-    allow_nonminimum_phase = _flag("allow_nonminimum_phase", allow_nonminimum_phase)
+    allow_nonminimum_phase = _params.flag("allow_nonminimum_phase", allow_nonminimum_phase)
     from .models import NonlinearPlant
 
     if type(plant).__name__ == "NonlinearIOSystem":
@@ -957,16 +957,6 @@ def _per_case(name, value, t, cases):
     return _sampled(name, value, t)[None, :]  # one row, shared by every case
 
 
-_CONTROLLERS = (StateFeedbackTMRAC, OutputFeedbackTMRAC, _core.MimoStateFeedbackTMRAC)
-
-
-def _flag(name, value):
-    """A True/False argument (not a truthy string or number)."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise _arrays.InvalidParameterTypeError(name, f"must be True or False, got {value!r}")
-    return bool(value)
-
-
 def _sequence(name, value, one):
     """value as a list (a generator once), or InvalidParameterTypeError naming it."""
     if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
@@ -1058,20 +1048,16 @@ def simulate_many(
             executor=executor,
             chunk_size=chunk_size,
         )
-    one_plant = (
-        isinstance(plants, LinearPlant)
-        or type(plants).__name__ == "NonlinearPlant"
-        or hasattr(plants, "ninputs")
-    )
+    one_plant = is_one_plant(plants)
     if not one_plant:
         plants = _sequence("plants", plants, "a tmrac plant")
-    if isinstance(controllers, _CONTROLLERS):
+    if isinstance(controllers, CONTROLLER_KINDS):
         plants, one_plant = ([plants] if one_plant else plants), False
         controllers = [controllers] + [copy.deepcopy(controllers) for _ in range(len(plants) - 1)]
     controllers = _sequence("controllers", controllers, "a tmrac controller")
     if not controllers:
         raise InvalidParameterError("controllers: need at least one")
-    bad = next((c for c in controllers if not isinstance(c, _CONTROLLERS)), None)
+    bad = next((c for c in controllers if not isinstance(c, CONTROLLER_KINDS)), None)
     if bad is not None:
         raise _arrays.InvalidParameterTypeError(
             "controllers", f"expected tmrac controllers, got {type(bad).__name__}"
@@ -1079,7 +1065,7 @@ def simulate_many(
     cases = len(controllers)
     if one_plant:
         plants = [plants] * cases
-    allow_nonminimum_phase = _flag("allow_nonminimum_phase", allow_nonminimum_phase)
+    allow_nonminimum_phase = _params.flag("allow_nonminimum_phase", allow_nonminimum_phase)
     if allow_nonminimum_phase and not isinstance(controllers[0], OutputFeedbackTMRAC):
         raise InvalidParameterError("allow_nonminimum_phase: applies to output feedback only")
     if signals is None:  # as simulate: every signal

@@ -17,6 +17,11 @@ namespace tmrac {
 
 namespace detail {
 
+//! check_prefers of several inputs: W > 0 is W not zero.
+inline void check_prefers(bool tube, const MimoObjective& o) {
+  check_prefers(tube, o.preference, o.W.size() != 0 && !o.W.isZero(0.0));
+}
+
 //! Checks a run's inputs (rows: 1 or steps, r required; lower/upper/d also 0) and
 //! returns whether a per-run band is given. `first`: the run's step of row 0 (a window's
 //! first step), for the messages.
@@ -67,8 +72,7 @@ void simulate(Plant& plant, MimoStateFeedbackTMRAC<N, M, Basis>& ctrl, Eigen::In
                                         count(m, "input"));
   }
   if (u_pref.rows() != 0) {
-    const MimoObjective& o = ctrl.objective();
-    detail::check_prefers(ctrl.tube_enabled(), o.preference, o.W.size() && !o.W.isZero(0.0));
+    detail::check_prefers(ctrl.tube_enabled(), ctrl.objective());
   }
   detail::InputWindow window(options, steps);
   window.start();

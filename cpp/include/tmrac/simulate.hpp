@@ -34,11 +34,6 @@ class SimulationError : public std::runtime_error {
   std::string reason_;
 };
 
-//! Runs steps = r.size() steps from the initial states of plant and
-//! controller (both are reset first). lower/upper: per-step band (empty:
-//! the controller's band); d: per-step input disturbance (empty: none).
-//! Throws InvalidParameter for bad inputs before the loop, SimulationError
-//! if the loop stops producing finite values.
 //! A run's metrics over every step, for a run that records only every k-th: the largest |u|
 //! (of any input), the sums of u^T u over the first `steps_1s` steps and over all (times dt:
 //! the efforts), and the norm of e after the last step.
@@ -66,6 +61,11 @@ struct RunTotals {
   }
 };
 
+//! Runs steps = r.size() steps from the initial states of plant and
+//! controller (both are reset first). lower/upper: per-step band (empty:
+//! the controller's band); d: per-step input disturbance (empty: none).
+//! Throws InvalidParameter for bad inputs before the loop, SimulationError
+//! if the loop stops producing finite values.
 struct SimulationOptions {
   //! Stop with SimulationError once |u| or any |x| exceeds this (a diverging loop).
   double max_abs{std::numeric_limits<double>::infinity()};
@@ -177,6 +177,9 @@ void check_sample(Eigen::Index k, const Vector& x, double u_or_y, const Simulati
 //! That a preferred u_c acts on this controller: a tube, Preference::value and W > 0
 //! (`weighted`); else InvalidParameter("u_pref", why).
 void check_prefers(bool tube, Objective::Preference preference, bool weighted);
+inline void check_prefers(bool tube, const Objective& o) {
+  check_prefers(tube, o.preference, o.W != 0.0);
+}
 
 //! Checks a per-step preferred point (empty: none) against the band of each step
 //! (lower/upper empty: `band`) and the objective (Preference::value). `first`: the run's
